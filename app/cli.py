@@ -1,0 +1,83 @@
+"""The ``rif`` command line: ``main(argv=None) -> int``.
+
+Exit codes: 0 ok, 1 runtime failure, 2 bad input or usage. Each subcommand lives in
+``app/commands/<name>.py`` with ``register(subparsers)``; headless commands never
+import glfw or imgui.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import sys
+
+from rif.errors import InputError
+
+# Subcommand modules, in the order --help lists them.
+COMMANDS = (
+    "demo", "synth", "truth", "relight", "info", "compare", "bound", "depth", "view", "bench",
+)
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # usage errors: one line, exit 2
+        self.print_usage(sys.stderr)
+        raise SystemExit(f"{self.prog}: error: {message}") from None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="rif",
+        description="Relighting with the reflected irradiance field (Lin et al., IJCV 2002).",
+    )
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    subparsers.required = True
+    for name in COMMANDS:
+        try:
+            module = importlib.import_module(f"app.commands.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name != f"app.commands.{name}":
+                raise
+            continue  # not built yet
+        module.register(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:
+        if isinstance(exc.code, str):
+            print(exc.code, file=sys.stderr)
+            return 2
+        return int(exc.code or 0)
+    try:
+        return int(args.func(args) or 0)
+    except (InputError, FileNotFoundError, IsADirectoryError, NotADirectoryError,
+            PermissionError) as exc:
+        print(f"rif {args.command}: error: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:  # `rif info ... | head`: the reader left, nothing is wrong
+        sys.stderr.close()
+        return 0
+    except KeyboardInterrupt:
+        print(f"rif {args.command}: interrupted", file=sys.stderr)
+        return 1
+    except Exception as exc:  # a runtime failure still gets one line, not a traceback
+        if os.environ.get("RIF_DEBUG"):
+            raise
+        print(f"rif {args.command}: failed: {type(exc).__name__}: {_one_line(exc)} "
+              "(set RIF_DEBUG=1 for a traceback)", file=sys.stderr)
+        return 1
+
+
+def _one_line(exc: BaseException) -> str:
+    if isinstance(exc, OSError) and exc.filename:
+        return f"{exc.strerror or exc}: {exc.filename}"
+    return " ".join(str(exc).split())
+
+
+if __name__ == "__main__":
+    sys.exit(main())
