@@ -1,9 +1,12 @@
 """NumPy reference relighting (DESIGN §4): the judge the GL path is held to.
 
 On-plane lights: per pixel, bilinear interpolation of the four samples around
-``(q, r)`` times the light's intensity; any number of lights superpose. Outside the
-grid a declared policy applies: ``clamp`` (to the edge sample) or ``zero`` (the
-light contributes nothing and the coverage mask says so).
+``(q, r)`` times the light's intensity; any number of lights superpose. Off-plane
+point lights and directional lights use depth: the line from the surface point
+``A`` towards the light meets the plane at ``q*``, and the relit value is
+``E(q*) * (|A q*| / |A L|)^2 * I`` (or ``E(q*) * |A q*|^2 * E_dir``). Outside the grid
+a declared policy applies: ``clamp`` (to the edge sample) or ``zero`` (the light
+contributes nothing and the coverage mask says so).
 """
 
 from __future__ import annotations
@@ -14,9 +17,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from .field import Field, LightGrid
-from .lights import Light, LightError, PointLight, intensity_for_channels
+from .lights import DirectionalLight, Light, LightError, PointLight, intensity_for_channels
 
 POLICIES = ("clamp", "zero")
+# Grid coordinates this close to an integer are that integer: q = q0 + i*dq rounds,
+# and a light meant to sit on a sample (or the grid's edge) must reproduce it exactly.
+SNAP = 1e-9
+
+
+def _snap(f):
+    nearest = np.rint(f)
+    return np.where(np.abs(f - nearest) < SNAP, nearest, f)
 
 
 @dataclass(frozen=True, eq=False)
@@ -39,7 +50,7 @@ def bilinear_weights(grid: LightGrid, q: float, r: float, policy: str = "clamp")
     """
     if policy not in POLICIES:
         raise ValueError(f"out-of-grid policy must be one of {POLICIES}, not {policy!r}")
-    fi, fj = (float(x) for x in grid.index(q, r))
+    fi, fj = (float(_snap(x)) for x in grid.index(q, r))
     inside = 0.0 <= fi <= grid.nq - 1 and 0.0 <= fj <= grid.nr - 1
     fi = min(max(fi, 0.0), grid.nq - 1.0)
     fj = min(max(fj, 0.0), grid.nr - 1.0)
@@ -48,7 +59,7 @@ def bilinear_weights(grid: LightGrid, q: float, r: float, policy: str = "clamp")
     return i0, j0, fi - i0, fj - j0, inside
 
 
-def sample_weights(field: Field, lights: Sequence[Light], policy: str = "clamp"):
+def sample_weights(field: Field, lights: Sequence[PointLight], policy: str = "clamp"):
     """Superposed interpolation weights of on-plane lights, per sample and channel.
 
     Returns ``(weights, all_inside)``: float64 ``(nr, nq, C)`` so that the relit image
@@ -58,10 +69,6 @@ def sample_weights(field: Field, lights: Sequence[Light], policy: str = "clamp")
     weights = np.zeros((nr, nq, c))
     all_inside = True
     for light in lights:
-        if not isinstance(light, PointLight) or not light.on_plane:
-            raise LightError(
-                f"{light!r} is not on the qr plane; off-plane and directional lights need depth"
-            )
         power = intensity_for_channels(light, c)
         i0, j0, wq, wr, inside = bilinear_weights(field.grid, *light.position[:2], policy)
         all_inside &= inside
@@ -74,40 +81,132 @@ def sample_weights(field: Field, lights: Sequence[Light], policy: str = "clamp")
     return weights, all_inside
 
 
+def surface_points(field: Field, depth: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """World points ``A = C + a * V_hat`` of every pixel, float64 ``(H, W, 3)``, and
+    which pixels have one (finite depth > 0 and covered), bool ``(H, W)``."""
+    depth = field.depth if depth is None else depth
+    if depth is None:
+        raise LightError(
+            "off-plane and directional lights need depth: the field has no Z channel; "
+            "give a depth map (--depth) or recover one with `rif depth`"
+        )
+    depth = np.asarray(depth, np.float64)
+    if depth.shape != field.shape[:2]:
+        raise LightError(f"depth map must have shape {field.shape[:2]}, not {depth.shape}")
+    valid = np.isfinite(depth) & (depth > 0)
+    if field.mask is not None:
+        valid &= field.mask
+    a = np.where(valid, depth, 0.0)
+    return field.camera.C + a[..., None] * field.camera.rays(), valid
+
+
+def plane_query(points: np.ndarray, light: Light) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where the line from each surface point towards ``light`` meets the qr plane.
+
+    Returns ``(qr, factor, lit)``: the qr point ``q*`` float64 ``(H, W, 2)``, the
+    attenuation correction ``(|A q*| / |A L|)^2`` (point light) or ``|A q*|^2``
+    (directional) ``(H, W)``, and where the light is on the camera's side of the point
+    (``L_z < A_z``; always for directional lights, whose ``w_z < 0``).
+    """
+    az = points[..., 2]
+    if isinstance(light, DirectionalLight):
+        w = np.asarray(light.direction)
+        t = -az / w[2]  # = |A q*| since w is a unit vector
+        return points[..., :2] + t[..., None] * w[:2], t * t, np.ones(az.shape, bool)
+    lpos = np.asarray(light.position)
+    gap = az - lpos[2]
+    lit = gap > 0
+    t = np.divide(az, gap, out=np.zeros_like(az), where=lit)  # |A q*| / |A L|
+    qr = points[..., :2] + t[..., None] * (lpos[:2] - points[..., :2])
+    return qr, t * t, lit
+
+
+def gather_bilinear(field: Field, qr: np.ndarray, policy: str, dtype: np.dtype):
+    """Per-pixel bilinear interpolation of the field at per-pixel qr points.
+
+    Returns ``(values (H, W, C) of dtype, inside (H, W) bool)``; under ``clamp``
+    the query is clamped to the grid, under ``zero`` outside pixels read 0.
+    """
+    g = field.grid
+    fi, fj = (_snap(x) for x in g.index(qr[..., 0], qr[..., 1]))
+    inside = (fi >= 0) & (fi <= g.nq - 1) & (fj >= 0) & (fj <= g.nr - 1)
+    fi = np.clip(np.nan_to_num(fi), 0.0, g.nq - 1.0)
+    fj = np.clip(np.nan_to_num(fj), 0.0, g.nr - 1.0)
+    i0 = np.minimum(fi.astype(np.int64), g.nq - 2)
+    j0 = np.minimum(fj.astype(np.int64), g.nr - 2)
+    wq = (fi - i0).astype(dtype)[..., None]
+    wr = (fj - j0).astype(dtype)[..., None]
+    yy, xx = np.indices(fi.shape)
+    s = field.samples
+
+    def at(dj, di):
+        return s[j0 + dj, i0 + di, yy, xx].astype(dtype, copy=False)
+
+    top = at(0, 0) * (1 - wq) + at(0, 1) * wq
+    bottom = at(1, 0) * (1 - wq) + at(1, 1) * wq
+    values = top * (1 - wr) + bottom * wr
+    if policy == "zero":
+        values[~inside] = 0
+    return values, inside
+
+
 def relight(
     field: Field,
     lights: Sequence[Light],
     *,
     policy: str = "clamp",
     dtype: type = np.float32,
+    depth: np.ndarray | None = None,
 ) -> Relit:
-    """Relight ``field`` under ``lights`` (on the qr plane) by bilinear interpolation.
+    """Relight ``field`` under ``lights`` (DESIGN §4).
 
     Parameters
     ----------
     field : the reflected irradiance field.
-    lights : point lights with ``z = 0``; intensities scalar or RGB.
-    policy : ``"clamp"`` or ``"zero"`` for lights outside the grid.
-    dtype : ``np.float32`` or ``np.float64``, the arithmetic precision.
+    lights : point lights (on the qr plane, ``z = 0``, need no depth; off it, ``z != 0``)
+        and directional lights; intensities scalar or RGB.
+    policy : ``"clamp"`` or ``"zero"`` for queries outside the grid.
+    dtype : ``np.float32`` or ``np.float64``, the arithmetic precision (geometry is
+        always float64).
+    depth : float ``(H, W)`` depth along each viewing ray used for off-plane and
+        directional lights (for example depth-layer representatives); default the
+        field's own ``Z`` channel.
 
     Returns
     -------
-    Relit with ``image`` ``(H, W, C)`` of ``dtype``.
+    Relit with ``image`` ``(H, W, C)`` of ``dtype``; ``coverage`` is False where any
+    light's query fell outside the grid (``zero``), where an off-plane light is not on
+    the camera's side of the surface point, where depth is missing, or off the mask.
     """
     dtype = np.dtype(dtype)
     if dtype not in (np.float32, np.float64):
         raise ValueError(f"relight dtype must be float32 or float64, not {dtype}")
-    weights, all_inside = sample_weights(field, lights, policy)
+    if policy not in POLICIES:
+        raise ValueError(f"out-of-grid policy must be one of {POLICIES}, not {policy!r}")
+    on_plane = [x for x in lights if isinstance(x, PointLight) and x.on_plane]
+    off_plane = [x for x in lights if not (isinstance(x, PointLight) and x.on_plane)]
     h, w, c = field.shape
     image = np.zeros((h, w, c), dtype)
+    coverage = np.ones((h, w), bool) if field.mask is None else field.mask.copy()
+
+    weights, all_inside = sample_weights(field, on_plane, policy)
+    coverage &= all_inside or policy == "clamp"
     term = np.empty((h, w, c), dtype)
     # Sum only the samples some light touches: each costs one streaming pass.
     for j, i in zip(*np.nonzero(np.any(weights != 0, axis=-1)), strict=True):
         np.multiply(field.samples[j, i], weights[j, i].astype(dtype), out=term, casting="unsafe")
         image += term
-    coverage = np.full((h, w), all_inside or policy == "clamp")
-    if field.mask is not None:
-        coverage &= field.mask
+
+    if off_plane:
+        points, valid = surface_points(field, depth)
+        coverage &= valid
+        for light in off_plane:
+            qr, factor, lit = plane_query(points, light)
+            values, inside = gather_bilinear(field, qr, policy, dtype)
+            usable = valid & lit
+            scale = np.where(usable, factor, 0.0)[..., None] * intensity_for_channels(light, c)
+            image += values * scale.astype(dtype)
+            coverage &= lit & (inside | (policy == "clamp"))
     return Relit(image, coverage)
 
 
@@ -123,5 +222,7 @@ class NumpyRelighter:
         self.field = field
         self.dtype = np.dtype(dtype)
 
-    def relight(self, lights: Sequence[Light], *, policy: str = "clamp") -> Relit:
-        return relight(self.field, lights, policy=policy, dtype=self.dtype)
+    def relight(
+        self, lights: Sequence[Light], *, policy: str = "clamp", depth: np.ndarray | None = None
+    ) -> Relit:
+        return relight(self.field, lights, policy=policy, dtype=self.dtype, depth=depth)

@@ -107,3 +107,85 @@ def test_numpy_relighter_matches_function():
     light = PointLight((field.grid.q[0] + 0.5 * field.grid.dq, field.grid.r[0], 0))
     a = rif.NumpyRelighter(field, dtype=np.float64).relight([light]).image
     assert np.array_equal(a, relight(field, [light], dtype=np.float64).image)
+
+
+def _offplane_field(rng):
+    field = random_field(rng, nq=9, nr=7, w=10, h=8, depth=True, mask=True)
+    return field
+
+
+def test_off_plane_converges_to_on_plane():
+    rng = fresh_rng("offplane-continuity")
+    field = _offplane_field(rng)
+    g = field.grid
+    q, r = rng.uniform(*g.q_range), rng.uniform(*g.r_range)
+    on = relight(field, [PointLight((q, r, 0))], dtype=np.float64)
+    previous = np.inf
+    for z in (-1e-2, -1e-4, -1e-6, -1e-8):
+        off = relight(field, [PointLight((q, r, z))], dtype=np.float64)
+        m = on.coverage & off.coverage
+        gap = np.max(np.abs(off.image[m] - on.image[m]))
+        assert gap < previous or gap < 1e-12
+        previous = gap
+    assert previous < 1e-6  # the rate is linear in z: samples ~1 over dq ~0.1, |z| = 1e-8
+
+
+def test_far_point_light_approaches_directional():
+    rng = fresh_rng("offplane-directional")
+    field = _offplane_field(rng)
+    w = np.array([rng.uniform(-0.2, 0.2), rng.uniform(-0.2, 0.2), -1.0])
+    w /= np.linalg.norm(w)
+    sun = rif.DirectionalLight(tuple(w), 0.7)
+    ref = relight(field, [sun], dtype=np.float64, policy="clamp")
+    centre = field.camera.C + 1.5 * np.array([0, 0, 1.0])
+    errors = []
+    for dist in (1e2, 1e4, 1e6):
+        pos = centre + dist * w
+        far = relight(field, [PointLight(tuple(pos), 0.7 * dist**2)], dtype=np.float64)
+        m = ref.coverage & far.coverage
+        errors.append(np.max(np.abs(far.image[m] - ref.image[m])))
+    assert errors[-1] < 1e-4 * max(1.0, ref.image.max()) and errors[-1] < errors[0]
+
+
+def test_off_plane_query_hits_the_plane_and_attenuates():
+    """q* lies on the line A->L at z = 0, and the factor is (|Aq*|/|AL|)^2."""
+    from rif.relight import plane_query, surface_points
+
+    rng = fresh_rng("offplane-geometry")
+    field = _offplane_field(rng)
+    points, valid = surface_points(field)
+    light = PointLight((0.3, -0.2, -0.7))
+    qr, factor, lit = plane_query(points, light)
+    L = np.array(light.position)
+    qstar = np.concatenate([qr, np.zeros(qr.shape[:-1] + (1,))], axis=-1)
+    cross = np.cross(qstar - points, L - points)
+    assert np.max(np.abs(cross[valid])) < 1e-12
+    expect = (np.linalg.norm(qstar - points, axis=-1) / np.linalg.norm(L - points, axis=-1)) ** 2
+    np.testing.assert_allclose(factor[valid], expect[valid], rtol=1e-12)
+    assert lit[valid].all()
+
+
+def test_light_beyond_the_surface_is_unlit_not_nan():
+    rng = fresh_rng("offplane-far-side")
+    field = _offplane_field(rng)
+    for z in (0.5, 1.0, 1.7, 2.5, 1e9):  # depths are in [1, 2]
+        out = relight(field, [PointLight((0.1, 0.1, z))], dtype=np.float64)
+        assert np.all(np.isfinite(out.image))
+        points = field.camera.C + np.nan_to_num(field.depth, posinf=0)[..., None] * field.camera.rays()
+        beyond = points[..., 2] <= z
+        assert not out.image[beyond].any() and not out.coverage[beyond].any()
+
+
+def test_light_touching_the_surface_stays_finite():
+    rng = fresh_rng("offplane-touch")
+    field = _offplane_field(rng)
+    from rif.relight import surface_points
+
+    points, valid = surface_points(field)
+    y, x = np.argwhere(valid)[0]
+    a = points[y, x]
+    for eps in (1e-3, 1e-9, 1e-15):
+        out = relight(field, [PointLight((a[0], a[1], a[2] - eps))], dtype=np.float64)
+        assert np.all(np.isfinite(out.image))
+    with pytest.raises(LightError, match="need depth"):
+        relight(random_field(rng), [rif.DirectionalLight((0, 0, -1))])
