@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 import rif
@@ -9,8 +11,8 @@ import rif
 
 def fresh_rng(label: str) -> np.random.Generator:
     """A generator with a fresh seed per run; the seed is printed so a failure can be replayed."""
-    seed = int(np.random.SeedSequence().entropy % 2**32)
-    print(f"[{label}] seed = {seed}")
+    seed = int(os.environ.get("RIF_TEST_SEED") or np.random.SeedSequence().entropy % 2**32)
+    print(f"[{label}] seed = {seed} (replay with RIF_TEST_SEED={seed})")
     return np.random.default_rng(seed)
 
 
