@@ -1,0 +1,259 @@
+"""``rif bench``: benchmarks. Figures, never pass/fail; every time is reported beside a
+floor measured in the same run (DESIGN §6).
+
+Sub-commands live in ``BENCHES`` (name -> register function); each adds its own
+parser with ``set_defaults(func=...)``. ``rif bench gpu`` times the GL relighter
+against the NumPy reference and the machine's memory-bandwidth floor.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import statistics
+import time
+
+import numpy as np
+
+from app.commands._common import add_json, emit, progress_enabled
+
+GPU_CASES = [(p, v) for p in ("half", "float") for v in ("hardware", "exact")]
+LIGHT_COUNTS = (1, 4, 16)
+BYTES_PER_SAMPLE = {"half": 2, "float": 4}
+COPY_BYTES = 256 * 2**20  # the bandwidth probe: large against every cache level
+COPY_REPEATS = 7
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "bench", help="benchmarks: GL vs NumPy vs the memory floor",
+        description="Benchmarks; figures only (never pass/fail). See `rif bench NAME -h`.",
+    )
+    benches = parser.add_subparsers(dest="bench_command", title="benchmarks",
+                                    metavar="{" + ",".join(BENCHES) + "}")
+    benches.required = True
+    for add in BENCHES.values():
+        add(benches)
+
+
+# ---------------------------------------------------------------------------- gpu
+def _register_gpu(benches: argparse._SubParsersAction) -> None:
+    p = benches.add_parser(
+        "gpu", help="GL ms/frame (1, 4, 16 lights; half/float; hardware/exact) vs NumPy and "
+                    "the memory floor",
+        description="Relight glossy-blob at 512x512 RGB with a 16x16 light grid: GL ms per "
+                    "frame (median after warm-up, glFinish per frame) and the NumPy reference, "
+                    "each as a ratio to the time to stream the bytes one frame must read (four "
+                    "samples per light) at the bandwidth measured on the spot.",
+    )
+    add_json(p)
+    p.add_argument("--quick", action="store_true",
+                   help="a smoke run: 128x128 and 10 frames (figures not comparable)")
+    p.add_argument("--frames", type=int, default=None, help="timed frames per case (default 50)")
+    p.add_argument("--field", choices=("glossy-blob", "synthetic"), default="glossy-blob",
+                   help="the field: the glossy-blob preset (synthesised now) or smooth "
+                        "synthetic data (no scene code)")
+    p.set_defaults(func=run_gpu)
+
+
+def run_gpu(args: argparse.Namespace) -> int:
+    from rif.errors import InputError
+
+    frames = args.frames if args.frames is not None else (10 if args.quick else 50)
+    if frames < 1:
+        raise InputError(f"--frames must be >= 1, not {frames}")
+    size = 128 if args.quick else 512
+    warmup = 2 if args.quick else 5
+    field, field_name = bench_field(args.field, size, progress_enabled(args))
+    load_before = os.getloadavg()[0]
+    bandwidth = copy_bandwidth()
+    h, w, c = field.shape
+    lights_for = {n: bench_lights(field, n) for n in LIGHT_COUNTS}
+
+    def floor(n: int, precision: str) -> tuple[int, float]:
+        nbytes = 4 * n * h * w * c * BYTES_PER_SAMPLE[precision]
+        return nbytes, nbytes / bandwidth * 1e3
+
+    cases, gl_info = [], {}
+    try:
+        gl_cases, gl_info = time_gl(field, lights_for, frames, warmup)
+    except RuntimeError as exc:  # GLUnavailable: still report NumPy
+        gl_cases, gl_info = [], {"gl_unavailable": " ".join(str(exc).split())}
+    cases += gl_cases
+    cases += time_numpy(field, lights_for, frames, warmup)
+    for case in cases:
+        case["bytes"], case["floor_ms"] = floor(case["lights"], case["precision"])
+        case["ratio_to_floor"] = case["ms"] / case["floor_ms"]
+    figures = {
+        "field": field_name, "resolution": [w, h], "channels": c,
+        "grid": [field.grid.nq, field.grid.nr], "quick": bool(args.quick),
+        "frames": frames, "warmup": warmup, **gl_info,
+        "cpus": os.cpu_count(), "load_average": [load_before, os.getloadavg()[0]],
+        "bandwidth_gbs": bandwidth / 1e9,
+        "bandwidth_method": f"numpy copy of {COPY_BYTES >> 20} MiB, median of {COPY_REPEATS}, "
+                            "counting read + write (STREAM copy)",
+        "floor_ms": floor(1, "float")[1],
+        "floor_definition": "4 samples per light x H x W x C x bytes per sample, streamed "
+                            "at bandwidth_gbs; floor_ms is one light at float32, each case "
+                            "has its own",
+        "cases": cases,
+        "goals": goals(cases),
+    }
+    emit(args, figures, gpu_table(figures))
+    return 0
+
+
+def bench_field(kind: str, size: int, progress: bool):
+    """The benchmark field (``size`` x ``size`` RGB, 16x16 lights) and its name."""
+    import rif
+
+    grid = rif.LightGrid(-2.0, 4.0 / 15, 16, -2.0, 4.0 / 15, 16)
+    if kind == "glossy-blob":
+        try:
+            from rif.scene import load_scene
+            from rif.truth import synthesize
+        except ImportError as exc:
+            kind = f"synthetic (glossy-blob unavailable: {exc})"
+        else:
+            scene = dataclasses.replace(load_scene("glossy-blob").with_resolution(size, size),
+                                        channels=3)
+            return synthesize(scene, grid=grid, progress=progress), "glossy-blob"
+    # Smooth synthetic data: a Gaussian highlight that follows the light over a
+    # textured base, the shape of a glossy field without any scene code.
+    yy, xx = np.mgrid[0:size, 0:size].astype(np.float32) / size
+    base = (0.5 + 0.25 * np.sin(9 * xx)[..., None] * np.cos(7 * yy)[..., None]
+            * np.array([1.0, 0.8, 0.6], np.float32))
+    samples = np.empty((16, 16, size, size, 3), np.float32)
+    for j in range(16):
+        for i in range(16):
+            spot = np.exp(-((xx - i / 15) ** 2 + (yy - j / 15) ** 2) * 20.0)
+            samples[j, i] = base * (0.2 + spot)[..., None]
+    camera = rif.Camera.looking_down_z(size, size, 40.0, -1.0)
+    name = "synthetic" if kind == "synthetic" else kind
+    return rif.Field(samples, grid, camera, i_max=1.0), name
+
+
+def bench_lights(field, n: int) -> list:
+    """``n`` fixed on-plane lights inside the grid, in distinct cells where possible."""
+    from rif.lights import PointLight
+
+    rng = np.random.default_rng(n)  # the same lights every run
+    g = field.grid
+    cells = rng.permutation((g.nq - 1) * (g.nr - 1))[:n]
+    return [PointLight((g.q0 + (k % (g.nq - 1) + rng.uniform(0.1, 0.9)) * g.dq,
+                        g.r0 + (k // (g.nq - 1) + rng.uniform(0.1, 0.9)) * g.dr, 0.0), 1.0 / n)
+            for k in cells]
+
+
+def _median_ms(step, frames: int, warmup: int) -> float:
+    for _ in range(warmup):
+        step()
+    times = []
+    for _ in range(frames):
+        t = time.perf_counter()
+        step()
+        times.append(time.perf_counter() - t)
+    return statistics.median(times) * 1e3
+
+
+def time_gl(field, lights_for: dict, frames: int, warmup: int) -> tuple[list, dict]:
+    """GL ms/frame per (precision, variant, light count): render + ctx.finish()."""
+    from rif.gl.context import create_context
+    from rif.gl.relighter import GLRelighter
+
+    ctx = create_context()
+    cases = []
+    try:
+        for precision, variant in GPU_CASES:
+            with GLRelighter(field, ctx=ctx, precision=precision, variant=variant) as gl:
+                for n, lights in lights_for.items():
+                    def step(gl=gl, lights=lights):
+                        gl.render(lights)
+                        ctx.finish()
+                    ms = _median_ms(step, frames, warmup)
+                    cases.append({"backend": "gl", "variant": variant, "precision": precision,
+                                  "lights": n, "ms": ms, "textures": len(gl.chunks)})
+        info = {"renderer": ctx.info["GL_RENDERER"], "gl_version": ctx.info["GL_VERSION"]}
+    finally:
+        ctx.release()
+    return cases, info
+
+
+def time_numpy(field, lights_for: dict, frames: int, warmup: int) -> list:
+    """The NumPy reference (float32 arithmetic) for the same lights."""
+    from rif.relight import NumpyRelighter
+
+    ref = NumpyRelighter(field, dtype=np.float32)
+    return [{"backend": "numpy", "variant": "reference", "precision": "float", "lights": n,
+             "ms": _median_ms(lambda lights=lights: ref.relight(lights), frames, warmup)}
+            for n, lights in lights_for.items()]
+
+
+def copy_bandwidth() -> float:
+    """Bytes per second of a large NumPy copy (read + write counted), median of runs."""
+    src = np.ones(COPY_BYTES // 4, np.float32)
+    dst = np.empty_like(src)
+    np.copyto(dst, src)  # fault the pages in
+    times = []
+    for _ in range(COPY_REPEATS):
+        t = time.perf_counter()
+        np.copyto(dst, src)
+        times.append(time.perf_counter() - t)
+    return 2 * src.nbytes / statistics.median(times)
+
+
+def goals(cases: list) -> dict:
+    """The issue's goals, reported (never asserted)."""
+    def find(backend, variant, precision, n):
+        return next((c for c in cases if (c["backend"], c["variant"], c["precision"], c["lights"])
+                     == (backend, variant, precision, n)), None)
+
+    out = {}
+    gl1 = find("gl", "hardware", "half", 1)
+    if gl1:
+        out["gl_1_light_half_hardware_ratio"] = gl1["ratio_to_floor"]
+        out["gl_1_light_half_hardware_within_2x"] = gl1["ratio_to_floor"] <= 2
+    np1 = find("numpy", "reference", "float", 1)
+    out["numpy_float32_1_light_ratio"] = np1["ratio_to_floor"]
+    out["numpy_float32_within_3x"] = all(c["ratio_to_floor"] <= 3 for c in cases
+                                         if c["backend"] == "numpy")
+    scaling = {}
+    for c in cases:
+        if c["lights"] == 16:
+            one = find(c["backend"], c["variant"], c["precision"], 1)
+            scaling[f"{c['backend']}-{c['variant']}-{c['precision']}"] = c["ms"] / one["ms"]
+    out["ms_16_over_1_lights"] = scaling
+    out["16_lights_no_worse_than_linear"] = all(v <= 16 for v in scaling.values())
+    return out
+
+
+def gpu_table(f: dict) -> str:
+    w, h = f["resolution"]
+    lines = [
+        f"rif bench gpu: {f['field']} {w}x{h} C={f['channels']}, {f['grid'][0]}x{f['grid'][1]} "
+        f"lights, median of {f['frames']} frames",
+        f"GL: {f.get('renderer', f.get('gl_unavailable'))}",
+        f"memory bandwidth {f['bandwidth_gbs']:.2f} GB/s ({f['bandwidth_method']}); "
+        f"load average {f['load_average'][0]:.2f} -> {f['load_average'][1]:.2f} "
+        f"on {f['cpus']} CPUs",
+        "",
+        f"{'backend':8} {'variant':10} {'precision':9} {'lights':>6} {'ms':>9} {'floor ms':>9} "
+        f"{'ratio':>7}",
+    ]
+    for c in f["cases"]:
+        lines.append(f"{c['backend']:8} {c['variant']:10} {c['precision']:9} {c['lights']:>6} "
+                     f"{c['ms']:>9.3f} {c['floor_ms']:>9.3f} {c['ratio_to_floor']:>7.2f}")
+    g = f["goals"]
+    lines.append("")
+    if "gl_1_light_half_hardware_ratio" in g:
+        lines.append(f"goal GL 1 light half hardware <= 2x floor: "
+                     f"{g['gl_1_light_half_hardware_ratio']:.2f}x")
+    lines.append(f"goal NumPy float32 <= 3x floor: {g['numpy_float32_1_light_ratio']:.2f}x "
+                 "(1 light)")
+    worst = max(g["ms_16_over_1_lights"].values())
+    lines.append(f"goal 16 lights <= 16x one light: worst {worst:.2f}x")
+    return "\n".join(lines)
+
+
+BENCHES = {"gpu": _register_gpu}

@@ -1,0 +1,257 @@
+"""``GLRelighter``: on-plane relighting in GLSL, the twin of ``NumpyRelighter``.
+
+The field is uploaded once (``rif.gl.textures``); a relight writes the light
+uniforms and draws one full-screen triangle per (field chunk, light batch) into a
+float32 framebuffer, then reads it back. ``relight()`` returns the same ``Relit``
+as ``rif.relight.relight``; ``render()`` only draws (for benchmarks and viewers,
+the result stays in ``output_texture``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..errors import InputError
+from ..field import Field
+from ..lights import Light, LightError, PointLight, intensity_for_channels
+from ..relight import POLICIES, Relit
+from .programs import get_program
+from .textures import PRECISIONS, upload_field
+
+if TYPE_CHECKING:
+    import moderngl
+
+VARIANTS = ("hardware", "exact")
+LIGHT_BATCH = 256  # lights per draw: 2 vec4 each, within GL 3.3's 1024 fragment uniform vectors
+VERTEX, FRAGMENT = "fullscreen.vert", "relight.frag"
+
+
+def light_uniforms(lights: Sequence[Light], channels: int) -> tuple[np.ndarray, np.ndarray]:
+    """The ``u_light_position`` / ``u_light_intensity`` arrays of ``lights``.
+
+    Returns float32 ``(n, 4)`` homogeneous positions (``w = 1`` point, ``w = 0``
+    directional) and float32 ``(n, 3)`` RGB intensities (a scalar repeated).
+
+    Raises
+    ------
+    LightError : a light that is not on the qr plane (the on-plane shaders cannot
+        relight it), or an RGB intensity on a one-channel field.
+    """
+    position = np.zeros((len(lights), 4), np.float32)
+    intensity = np.zeros((len(lights), 3), np.float32)
+    for n, light in enumerate(lights):
+        if not isinstance(light, PointLight) or not light.on_plane:
+            raise LightError(
+                f"{light!r} is not on the qr plane; off-plane and directional lights need depth"
+            )
+        position[n] = (*light.position, 1.0)
+        power = intensity_for_channels(light, channels)
+        intensity[n] = np.resize(power, 3)
+    return position, intensity
+
+
+def _bucket(n: int) -> int:
+    """The uniform array size compiled for ``n`` lights: the next power of two."""
+    return 1 << (min(max(n, 1), LIGHT_BATCH) - 1).bit_length()
+
+
+class GLRelighter:
+    """Relight a field with GLSL on an OpenGL 3.3 context.
+
+    Parameters
+    ----------
+    field : the field; its samples are uploaded once, here.
+    ctx : a context from ``rif.gl.context``; None makes (and later releases) one.
+    precision : texture storage, ``"half"`` or ``"float"``.
+    variant : ``"hardware"`` (the texture unit's linear filter interpolates in q) or
+        ``"exact"`` (``texelFetch`` and ``mix`` in the shader).
+    max_texture_size, byte_budget : splitting limits, see ``rif.gl.textures``.
+    """
+
+    def __init__(
+        self,
+        field: Field,
+        *,
+        ctx: moderngl.Context | None = None,
+        precision: str = "float",
+        variant: str = "hardware",
+        max_texture_size: int | None = None,
+        byte_budget: int | None = None,
+    ) -> None:
+        if variant not in VARIANTS:
+            raise InputError(f"GL variant must be one of {VARIANTS}, not {variant!r}")
+        if precision not in PRECISIONS:
+            raise InputError(f"GL precision must be one of {tuple(PRECISIONS)}, not {precision!r}")
+        self._own_ctx = ctx is None
+        if ctx is None:
+            from .context import create_context
+
+            ctx = create_context()
+        self.ctx = ctx
+        self.field, self.precision, self.variant = field, precision, variant
+        h, w, c = field.shape
+        limit = min(int(ctx.info["GL_MAX_TEXTURE_SIZE"]), *ctx.info["GL_MAX_VIEWPORT_DIMS"])
+        if w > limit or h > limit:
+            raise InputError(
+                f"the field's {w}x{h} pixels exceed this GL's largest framebuffer ({limit}); "
+                "use --backend numpy"
+            )
+        self.channels = c
+        self.chunks, self.storage_scale = upload_field(
+            ctx, field, precision=precision, filtered=variant == "hardware",
+            max_texture_size=max_texture_size, byte_budget=byte_budget,
+        )
+        self._mask = None
+        if field.mask is not None:
+            m = np.ascontiguousarray(field.mask, dtype=np.uint8) * np.uint8(255)  # unorm 1.0
+            self._mask = ctx.texture((w, h), 1, m.tobytes(), dtype="f1")
+            self._mask.filter = (ctx.NEAREST, ctx.NEAREST)
+        self._components = 2 if c == 1 else 4
+        self.output_texture = ctx.texture((w, h), self._components, dtype="f4")
+        self.output_texture.filter = (ctx.NEAREST, ctx.NEAREST)
+        self.fbo = ctx.framebuffer(color_attachments=[self.output_texture])
+        self._vaos: dict = {}
+
+    # -- drawing ---------------------------------------------------------------------
+
+    def _program(self, lights: int, policy: str) -> tuple[moderngl.Program, moderngl.VertexArray]:
+        defines = {
+            "CHANNELS": self.channels,
+            "MAX_LIGHTS": _bucket(lights),
+            "POLICY_ZERO": int(policy == "zero"),
+            "VARIANT_EXACT": int(self.variant == "exact"),
+            "HAS_MASK": int(self._mask is not None),
+        }
+        prog = get_program(self.ctx, VERTEX, FRAGMENT, defines)
+        if prog not in self._vaos:
+            self._vaos[prog] = self.ctx.vertex_array(prog, [])
+        # Programs are shared by every relighter on the context: set this field's
+        # uniforms on every draw, not once.
+        grid = self.field.grid
+        _set(prog, "u_grid_origin", (grid.q0, grid.r0))
+        _set(prog, "u_grid_spacing", (grid.dq, grid.dr))
+        _set(prog, "u_grid_size", (grid.nq, grid.nr))
+        _set(prog, "u_storage_scale", self.storage_scale)
+        _set(prog, "u_field", 0)
+        _set(prog, "u_mask", 1)
+        return prog, self._vaos[prog]
+
+    def render(self, lights: Sequence[Light], policy: str = "clamp") -> None:
+        """Draw the relit image into ``output_texture`` (no readback, no synchronisation).
+
+        Sets blending (off, or ``ONE, ONE`` add for the later draws of a tile), turns
+        depth test and face culling off, and rebinds the framebuffer bound before.
+
+        Raises
+        ------
+        LightError : a light the on-plane shaders cannot relight.
+        ValueError : an unknown policy.
+        """
+        if policy not in POLICIES:
+            raise ValueError(f"out-of-grid policy must be one of {POLICIES}, not {policy!r}")
+        position, intensity = light_uniforms(lights, self.channels)
+        prog, vao = self._program(len(lights), policy)
+        size = prog["u_light_position"].array_length if "u_light_position" in prog else 1
+        starts = range(0, max(len(lights), 1), size)
+        ctx = self.ctx
+        previous = ctx.fbo
+        self.fbo.use()
+        if self._mask is not None:
+            self._mask.use(1)
+        ctx.disable(ctx.BLEND | ctx.DEPTH_TEST | ctx.CULL_FACE)
+        ctx.blend_func = ctx.ONE, ctx.ONE
+        ctx.blend_equation = ctx.FUNC_ADD
+        drawn_tiles: set[tuple[int, int]] = set()
+        for start in starts:
+            self._write_lights(prog, position[start:start + size], intensity[start:start + size])
+            for chunk in self.chunks:
+                p = chunk.plan
+                tile = (p.x0, p.y0)
+                if tile in drawn_tiles:  # later draws of a tile add to the first
+                    ctx.enable(ctx.BLEND)
+                else:
+                    ctx.disable(ctx.BLEND)
+                    drawn_tiles.add(tile)
+                self._bind_chunk(prog, chunk)
+                self.fbo.viewport = (p.x0, p.y0, p.width, p.height)
+                vao.render(ctx.TRIANGLES, vertices=3)
+        ctx.disable(ctx.BLEND)
+        h, w, _ = self.field.shape
+        self.fbo.viewport = (0, 0, w, h)
+        if previous is not None and previous is not self.fbo:
+            previous.use()  # leave a window's framebuffer bound as it was
+
+    def _write_lights(self, prog, position: np.ndarray, intensity: np.ndarray) -> None:
+        _set(prog, "u_light_count", len(position))
+        if "u_light_position" not in prog:  # a program that reads no light
+            return
+        size = prog["u_light_position"].array_length
+        pad = np.zeros((size, 4), np.float32)
+        pad[: len(position)] = position
+        prog["u_light_position"].write(pad.tobytes())
+        pad = np.zeros((size, 3), np.float32)
+        pad[: len(intensity)] = intensity
+        prog["u_light_intensity"].write(pad.tobytes())
+
+    def _bind_chunk(self, prog, chunk) -> None:
+        p = chunk.plan
+        chunk.texture.use(0)
+        _set(prog, "u_tile_origin", (p.x0, p.y0))
+        _set(prog, "u_tile_inv_size", (1.0 / p.width, 1.0 / p.height))
+        _set(prog, "u_chunk_first", (p.i0, p.j0))
+        _set(prog, "u_chunk_last", p.last_cell)
+        _set(prog, "u_chunk_nq", p.nq)
+        _set(prog, "u_chunk_inv_depth", 1.0 / p.depth)
+
+    # -- results ---------------------------------------------------------------------
+
+    def relight(
+        self, lights: Sequence[Light], *, policy: str = "clamp", depth: np.ndarray | None = None
+    ) -> Relit:
+        """Relight under on-plane ``lights``; the same contract as ``NumpyRelighter``.
+
+        ``depth`` is accepted for the shared signature; on-plane lights need none, and
+        the GL path refuses off-plane and directional lights until it has depth layers.
+
+        Returns
+        -------
+        Relit with ``image`` float32 ``(H, W, C)`` read back from the float32
+        framebuffer, and ``coverage`` bool ``(H, W)``.
+        """
+        self.render(lights, policy)
+        h, w, c = self.field.shape
+        raw = self.fbo.read(viewport=(0, 0, w, h), components=self._components, dtype="f4")
+        out = np.frombuffer(raw, np.float32).reshape(h, w, self._components)
+        return Relit(out[..., :c].copy(), out[..., c] == 0.0)
+
+    def release(self) -> None:
+        """Free the textures and framebuffer (and the context, if this relighter made it)."""
+        for chunk in self.chunks:
+            chunk.texture.release()
+        self.chunks = []
+        for vao in self._vaos.values():
+            vao.release()
+        self._vaos = {}
+        if self._mask is not None:
+            self._mask.release()
+        if self.ctx.fbo is self.fbo:  # never leave a deleted framebuffer bound
+            self.ctx.detect_framebuffer(0).use()
+        self.fbo.release()
+        self.output_texture.release()
+        if self._own_ctx:
+            self.ctx.release()
+
+    def __enter__(self) -> GLRelighter:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()
+
+
+def _set(prog, name: str, value) -> None:
+    """Set a uniform the compiler kept (one a variant does not read is optimised out)."""
+    if name in prog:
+        prog[name].value = value

@@ -1,0 +1,45 @@
+#version 330 core
+// On-plane relighting (rif.relight.relight): per pixel, the superposition over the
+// lights of the bilinear interpolation of the four samples around each light's
+// (q, r), times its intensity. One draw covers one field chunk and one batch of
+// lights; rif/gl/relighter.py adds the draws of several chunks or batches.
+//
+// f_relit.rgb (or .r for one channel) is the relit value; the next component counts
+// the reasons the pixel is not covered (a light outside the grid under POLICY_ZERO,
+// the mask): coverage is "count == 0".
+
+#include "include/lights_onplane.glsl"
+#include "include/bilinear_weights.glsl"
+#include "include/qr_fetch.glsl"
+#include "include/mask.glsl"
+
+out vec4 f_relit;
+
+void main() {
+    vec3 sum = vec3(0.0);
+    float uncovered = mask_uncovered();
+    for (int l = 0; l < u_light_count; ++l) {
+        vec2 qr;
+        float gain;
+        if (!light_query_onplane(l, qr, gain)) {
+            continue;
+        }
+        ivec2 ij0;
+        vec2 w;
+        bool inside = bilinear_weights(qr, ij0, w);
+#if POLICY_ZERO
+        if (!inside) {
+            uncovered += 1.0;
+            continue;
+        }
+#endif
+        if (chunk_holds(ij0)) {
+            sum += (gain * u_light_intensity[l]) * qr_fetch(ij0, w);
+        }
+    }
+#if CHANNELS == 1
+    f_relit = vec4(sum.r, uncovered, 0.0, 0.0);
+#else
+    f_relit = vec4(sum, uncovered);
+#endif
+}
