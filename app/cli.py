@@ -44,8 +44,31 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+# Options whose values often start with a minus sign (a light behind the plane, a
+# negative coordinate): argparse would take "-0.5,0.3" for an option.
+_NUMERIC_VALUE_OPTIONS = ("--light", "--directional", "--zrange")
+
+
+def _join_negative_values(argv: list[str]) -> list[str]:
+    out: list[str] = []
+    it = iter(argv)
+    for token in it:
+        if token in _NUMERIC_VALUE_OPTIONS:
+            value = next(it, None)
+            if value is not None and value[:1] == "-" and value[1:2].isdigit() | (value[1:2] == "."):
+                out.append(f"{token}={value}")
+                continue
+            out.append(token)
+            if value is not None:
+                out.append(value)
+            continue
+        out.append(token)
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
+    argv = _join_negative_values(sys.argv[1:] if argv is None else list(argv))
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:

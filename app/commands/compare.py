@@ -30,7 +30,7 @@ def run(args) -> int:
         raise InputError("neither image records rif.imax: give --imax")
     stats = compare(a, b, i_max, tolerance=args.tolerance)
     figures = dict(stats.as_dict(), i_max=i_max)
-    text = (f"max {stats.max:.3f}  p99 {stats.p99:.3f}  mean {stats.mean:.3f} greylevels; "
+    text = (f"max {stats.max:.4g}  p99 {stats.p99:.4g}  mean {stats.mean:.4g} greylevels; "
             f"{100 * stats.over_fraction:.2f}% of {stats.pixels} pixels over {args.tolerance:g} "
             f"(I_max {i_max:g}); worst pixel (row, col) {stats.worst_pixel}")
     emit(args, figures, text)
