@@ -85,6 +85,12 @@ def run_gpu(args: argparse.Namespace) -> int:
     for case in cases:
         case["bytes"], case["floor_ms"] = floor(case["lights"], case["precision"])
         case["ratio_to_floor"] = case["ms"] / case["floor_ms"]
+    capture = None
+    if "gl_unavailable" not in gl_info:  # GL capture: samples/s beside the NumPy truth's
+        from rif.gl.capture import capture_benchmark
+
+        capture = capture_benchmark(lights=16 if args.quick else 256,
+                                    resolution=(64, 48) if args.quick else None)
     figures = {
         "field": field_name, "resolution": [w, h], "channels": c,
         "grid": [field.grid.nq, field.grid.nr], "quick": bool(args.quick),
@@ -99,6 +105,7 @@ def run_gpu(args: argparse.Namespace) -> int:
                             "has its own",
         "cases": cases,
         "goals": goals(cases),
+        "capture": capture,
     }
     emit(args, figures, gpu_table(figures))
     return 0
@@ -253,6 +260,12 @@ def gpu_table(f: dict) -> str:
                  "(1 light)")
     worst = max(g["ms_16_over_1_lights"].values())
     lines.append(f"goal 16 lights <= 16x one light: worst {worst:.2f}x")
+    cap = f.get("capture")
+    if cap:
+        lines.append(f"GL capture ({cap['scene']} {cap['width']}x{cap['height']}, {cap['lights']} "
+                     f"lights): {cap['gl_samples_per_second']:.0f} samples/s vs NumPy truth "
+                     f"{cap['numpy_samples_per_second']:.0f} samples/s ({cap['speedup']:.2f}x), "
+                     f"max error {cap['max_error_over_i_max']:.2e} I_max")
     return "\n".join(lines)
 
 
