@@ -1,0 +1,167 @@
+"""``rif bound``: how many light samples are enough (paper Sec. 4, 5, 7, App. A-E).
+
+For a BRDF and the scene's nearest depth ``z_min`` (distance to the qr plane): the
+numeric B2 = max |d2 Phi / dq2| (certified search), the analytic bounds (Lambert exact,
+Eq. (2), Eq. (4), App. D's B0 and B1), the light spacing by Eq. (3) and the 2D-safe
+bilinear bound, the directional-source angle, the depth-error bound Eq. (5) and the
+depth layers of Sec. 5.1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+from rif.errors import InputError
+
+from ._common import add_json, emit
+
+DEFAULT_IMAX = 1.0  # greylevel 255 = exposure 1 (a unit light at distance 1 on rho*N.L = 1)
+DEFAULT_VIEW_CONE_DEG = 25.0  # without a scene: views within 25 deg of the -z axis
+
+EPILOG = """\
+BRDF specs: lambert[:RHO] (RHO is the BRDF value, default 1/pi),
+  lafortune:CX,CY,CZ,K[;CX,CY,CZ,K...][+d:RHO], glossy[+d:RHO] (the paper's Note 1
+  material, Cx = Cy = -C_i1, Cz = C_i3), blinn:KS,N[+d:RHO], ward:RHO_D,RHO_S,AX,AY,
+  oren-nayar:RHO,SIGMA_DEG.
+Views: with --scene, the directions from the camera to the covered points (their bounding
+  cone); with --brdf, a cone of --view-cone degrees about the -z axis (a camera at z <= 0
+  looking along +z); --any-view: every view in the normal's hemisphere.
+I_max (the exposure of greylevel 255): the scene's with --scene, else --imax, default 1.0.
+
+example: rif bound --brdf glossy --zmin 1.8 --json
+"""
+
+
+class BoundArgsError(InputError):
+    """Arguments of ``rif bound`` that do not go together."""
+
+
+def register(subparsers) -> None:
+    """Add ``rif bound`` to the CLI's subparsers."""
+    p = subparsers.add_parser(
+        "bound", help="sampling bounds: B2, light spacing, depth error, depth layers",
+        description=__doc__, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--scene", metavar="S", help="a scene (TOML or built-in name)")
+    src.add_argument("--brdf", metavar="SPEC", help="a BRDF spec (see below)")
+    p.add_argument("--zmin", type=float, metavar="Z",
+                   help="nearest depth of the scene from the qr plane (required with --brdf)")
+    p.add_argument("--tolerance", type=float, default=16.0, metavar="N",
+                   help="error tolerance in greylevels (default 16)")
+    p.add_argument("--imax", type=float, metavar="I",
+                   help=f"exposure of greylevel 255 (default: the scene's, else {DEFAULT_IMAX})")
+    p.add_argument("--any-view", action="store_true",
+                   help="search every view direction, not only the camera's")
+    p.add_argument("--view-cone", type=float, default=DEFAULT_VIEW_CONE_DEG, metavar="DEG",
+                   help="with --brdf: half-angle of the view cone about -z (default "
+                        f"{DEFAULT_VIEW_CONE_DEG:g})")
+    p.add_argument("--modified", action="store_true",
+                   help="use the paper's empirical 3x depth-error bound (Sec. 6)")
+    p.add_argument("--max-layers", type=int, default=10000, metavar="N",
+                   help="most depth layers to list (default 10000)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the search (default 0)")
+    add_json(p)
+    p.set_defaults(func=run)
+
+
+def _from_scene(args) -> tuple[list, float, float, object]:
+    """``([(brdf, scale)], z_min, i_max, views)`` of a scene from its G-buffer."""
+    try:
+        from rif import scene as scene_mod
+    except ModuleNotFoundError:
+        raise BoundArgsError("--scene needs rif.scene, which this build lacks; use --brdf SPEC "
+                             "--zmin Z") from None
+    from rif.sampling import scene_inputs
+
+    if args.zmin is not None:
+        raise BoundArgsError("--zmin goes with --brdf; with --scene z_min comes from the scene")
+    sc = scene_mod.load_scene(args.scene)
+    mats, z_min, views = scene_inputs(sc, scene_mod.gbuffer(sc), args.any_view)
+    i_max = args.imax if args.imax is not None else float(sc.i_max)
+    return mats, z_min, i_max, views
+
+
+def _inputs(args) -> tuple[list, float, float, object]:
+    from rif.brdf import parse_brdf
+    from rif.sampling import ViewCone
+
+    if args.scene is not None:
+        return _from_scene(args)
+    if args.zmin is None:
+        raise BoundArgsError("--brdf needs --zmin Z (the nearest depth from the qr plane, > 0)")
+    if not (math.isfinite(args.zmin) and args.zmin > 0):
+        raise BoundArgsError(f"--zmin must be a finite depth > 0, not {args.zmin}")
+    if not 0 <= args.view_cone < 90:
+        raise BoundArgsError(f"--view-cone must be in [0, 90) degrees, not {args.view_cone}; "
+                             "use --any-view for every view")
+    views = None if args.any_view else ViewCone((0.0, 0.0, -1.0), math.radians(args.view_cone))
+    i_max = DEFAULT_IMAX if args.imax is None else args.imax
+    return [(parse_brdf(args.brdf), 1.0)], args.zmin, i_max, views
+
+
+def run(args) -> int:
+    """Compute and print the bounds; 0 on success (a non-converged search warns)."""
+    from rif.sampling import bound
+
+    for name in ("tolerance", "imax"):
+        x = getattr(args, name)
+        if x is not None and not (math.isfinite(x) and x > 0):
+            raise BoundArgsError(f"--{name} must be a finite number > 0, not {x}")
+    if args.max_layers < 1:
+        raise BoundArgsError(f"--max-layers must be >= 1, not {args.max_layers}")
+    brdfs, z_min, i_max, views = _inputs(args)
+    reports, seen = [], set()
+    for b, scale in brdfs:  # one report per distinct (BRDF, colour factor)
+        if (b.spec(), scale) not in seen:
+            seen.add((b.spec(), scale))
+            reports.append(bound(b, z_min, args.tolerance, i_max, views, args.modified,
+                                 max_layers=args.max_layers, seed=args.seed, scale=scale))
+    worst = min(reports, key=lambda r: r.dq_2d)
+    figures = worst.to_dict()
+    figures["seconds"] = sum(r.seconds for r in reports)
+    if len(reports) > 1:
+        figures["materials"] = [{k: r.to_dict()[k] for k in (
+            "brdf", "scale", "B2_numeric", "B2_r_numeric", "B2_analytic", "dq_paper", "dq_2d")}
+            for r in reports]
+    emit(args, figures, _text(figures, args.imax is None and args.scene is None))
+    if not all(r.converged for r in reports):
+        print("rif bound: warning: the search did not converge; see notes", file=sys.stderr)
+    return 0
+
+
+def _g(x) -> str:
+    return "n/a" if x is None else f"{x:.6g}"
+
+
+def _text(f: dict, default_imax: bool) -> str:
+    layers = f["depth_layers"]
+    imax = f"{_g(f['i_max'])}" + (" (default: greylevel 255 = exposure 1.0)" if default_imax
+                                 else "")
+    rows = [
+        ("BRDF", f["brdf"]), ("views", f["views"]), ("z_min", _g(f["z_min"])),
+        ("tolerance", f"{_g(f['tolerance'])} greylevels; I_max {imax}; eps {_g(f['eps'])}"),
+        ("B2 numeric (q, r)", f"{_g(f['B2_numeric'])}, {_g(f['B2_r_numeric'])}  "
+                              f"(converged: {f['converged']}, {f['iterations']} rounds)"),
+        (f"B2 analytic ({f['B2_analytic_kind']})", _g(f["B2_analytic"])),
+        ("B2 Eq. (2), Eq. (4)", f"{_g(f['B2_eq2'])}, {_g(f['B2_eq4'])}"),
+        ("arg-max", f"axis {f['argmax']['axis']}, offset/z "
+                    f"({', '.join(f'{x:.4g}' for x in f['argmax']['offset_over_z'])}), normal "
+                    f"({', '.join(f'{x:.3g}' for x in f['argmax']['normal'])})"),
+        ("dq, Eq. (3) (1D)", _g(f["dq_paper"])),
+        ("dq = dr, 2D-safe", _g(f["dq_2d"])),
+        ("dtheta (Sec. 7, rad)", _g(f["dtheta"])),
+        ("B0, B1 analytic (App. D)", f"{_g(f['B0'])}, {_g(f['B1'])}"),
+        ("B0, B1 numeric", f"{_g(f['B0_numeric'])}, {_g(f['B1_numeric'])}"),
+        (f"depth error at z_min{' (3x)' if f['modified'] else ''}",
+         f"{_g(f['depth_error_bound'])}  (|cos phi| = {_g(f['cos_phi'])}, numeric B0, B1)"),
+        ("depth layers", f"{len(layers)}" + (
+            f", z from {_g(layers[0]['z'])}; last from {_g(layers[-1]['z'])} to infinity"
+            if layers else "")),
+        ("time", f"{f['seconds']:.2f} s"),
+    ]
+    width = max(len(k) for k, _ in rows)
+    lines = [f"{k:<{width}}  {v}" for k, v in rows]
+    lines += [f"note: {n}" for n in f["notes"]]
+    return "\n".join(lines)
