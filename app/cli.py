@@ -17,6 +17,7 @@ from rif.errors import InputError
 # Subcommand modules, in the order --help lists them.
 COMMANDS = (
     "demo", "synth", "truth", "relight", "info", "compare", "bound", "depth", "view", "bench",
+    "experiment",
 )
 
 
