@@ -23,13 +23,13 @@ import numpy as np
 
 from .errors import InputError
 from .field import Field, LightGrid
+from .io.fieldfile import half_scale_log2
 from .lights import DirectionalLight, Light, PointLight, intensity_for_channels
 from .scene import GBuffer, Scene, cast, gbuffer
 
 MEMORY_BUDGET = 128 * 2**20  # bytes of temporaries per light batch
 BYTES_PER_ENTRY = 480  # float64 temporaries per (light, pixel) pair: vectors, BRDF work
 SHADOW_OFFSET = 1e-7  # shadow rays start this far off the surface (times 1 + |p|)
-HALF_MAX = float(np.finfo(np.float16).max)
 PRECISIONS = ("float", "half")
 
 
@@ -214,16 +214,25 @@ def synthesize(scene: Scene, *, grid: LightGrid | None = None, precision: str = 
     positions = grid.positions().reshape(-1, 3)
     for sl, e in render_grid(scene, surf, positions, progress):
         flat[sl][:, surf.pixel] = e
-    if precision == "half":
-        peak = float(samples.max(initial=0.0))
-        if peak > HALF_MAX:
-            raise InputError(f"exposure reaches {peak:.6g}, beyond half precision's "
-                             f"{HALF_MAX:.0f}; use --precision float")
-        samples = samples.astype(np.float16).astype(np.float32)
-    meta = {"scene": scene.name, "source": scene.source, "precision": precision,
-            "generator": "rif.truth.synthesize"}
+    if precision == "half":  # what a half file holds: scaled by 2^-s, rounded, scaled back
+        scale = np.float32(2.0 ** half_scale_log2(samples))
+        samples = (samples / scale).astype(np.float16).astype(np.float32) * scale
+    meta = field_meta(scene, gbuf, precision, "rif.truth.synthesize")
     return Field(samples.reshape(grid.nr, grid.nq, h, w, c), grid, scene.camera, scene.i_max,
                  depth=gbuf.depth.astype(np.float32), mask=gbuf.coverage.copy(), meta=meta)
+
+
+def field_meta(scene: Scene, gbuf: GBuffer, precision: str, generator: str) -> dict:
+    """What a synthesised field records about where it came from.
+
+    ``z_range`` is the z extent of the seen surface, widened by 10% each way: the
+    object's bounding depths a capture rig knows, which depth recovery searches within.
+    """
+    z = gbuf.position[..., 2][gbuf.coverage]
+    lo, hi = (float(z.min()), float(z.max())) if z.size else (0.0, 0.0)
+    pad = 0.1 * max(hi - lo, 1e-3 * max(hi, 1.0))
+    return {"scene": scene.name, "source": scene.source, "precision": precision,
+            "generator": generator, "z_range": [max(lo - pad, 1e-6), hi + pad]}
 
 
 def suggest_i_max(scene: Scene, percentile: float = 99.9, max_lights: int | None = None,

@@ -45,7 +45,7 @@ from ..brdf import BlinnPhong, Lafortune, Lambert, OrenNayar, Ward
 from ..errors import InputError
 from ..field import Field, LightGrid
 from ..scene import GBuffer, Scene, gbuffer, load_scene
-from ..truth import Surface, surface, synthesize
+from ..truth import Surface, field_meta, surface, synthesize
 from .programs import get_program
 
 if TYPE_CHECKING:
@@ -387,8 +387,8 @@ def synthesize_gl(scene: Scene, *, grid: LightGrid | None = None, gbuf: GBuffer 
         cap.render(grid.positions().reshape(-1, 3), out=samples.reshape(grid.count, h, w, c),
                    progress=progress)
         renderer = cap.ctx.info["GL_RENDERER"]
-    meta = {"scene": scene.name, "source": scene.source, "precision": "float",
-            "generator": "rif.gl.capture.synthesize_gl", "gl_renderer": renderer}
+    meta = dict(field_meta(scene, gbuf, "float", "rif.gl.capture.synthesize_gl"),
+                gl_renderer=renderer)
     return Field(samples, grid, scene.camera, scene.i_max, depth=gbuf.depth.astype(np.float32),
                  mask=gbuf.coverage.copy(), meta=meta)
 
