@@ -22,6 +22,9 @@ test: $(STAMP)
 report: $(STAMP)
 	$(VENV)/bin/rif bench report --out docs/report
 
+screenshots: $(STAMP)
+	$(PY) -m app.viewer.screenshots --out docs/img
+
 lint: $(STAMP)
 	$(VENV)/bin/ruff check rif app tests
 

@@ -12,7 +12,8 @@ ROOT = Path(__file__).resolve().parent.parent
 
 @pytest.mark.slow
 def test_wheel_contains_shaders_assets_and_entry_point(tmp_path):
-    shaders = sorted(p.relative_to(ROOT / "shaders").as_posix() for p in (ROOT / "shaders").rglob("*.glsl"))
+    shaders = sorted(p.relative_to(ROOT / "shaders").as_posix() for p in (ROOT / "shaders").rglob("*")
+                     if p.suffix in (".glsl", ".vert", ".frag"))
     scenes = sorted(p.name for p in (ROOT / "assets" / "scenes").glob("*.toml"))
     assert shaders, "no GLSL sources in shaders/"
     subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", str(ROOT), "-w", str(tmp_path)],
@@ -23,6 +24,8 @@ def test_wheel_contains_shaders_assets_and_entry_point(tmp_path):
         assert f"rif/shaders/{rel}" in names, rel
     for name in scenes:
         assert f"rif/assets/scenes/{name}" in names, name
+    for module in ("app/commands/relight.py", "app/viewer/__init__.py", "rif/gl/relighter.py"):
+        assert module in names, module
     entry = next(n for n in names if n.endswith("entry_points.txt"))
     assert "rif = app.cli:main" in zipfile.ZipFile(wheel).read(entry).decode()
 

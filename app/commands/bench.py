@@ -269,4 +269,10 @@ def gpu_table(f: dict) -> str:
     return "\n".join(lines)
 
 
-BENCHES = {"gpu": _register_gpu}
+def _register_viewer(benches: argparse._SubParsersAction) -> None:
+    from app.viewer.bench import add_parser  # no glfw/imgui import until it runs
+
+    add_parser(benches)
+
+
+BENCHES = {"gpu": _register_gpu, "viewer": _register_viewer}

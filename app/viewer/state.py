@@ -1,0 +1,286 @@
+"""What the viewer shows: its lights and display settings, changed only through actions.
+
+Every change (a panel widget, a key, a mouse drag, a scripted ``action``) goes through
+one of the methods named in :data:`ACTIONS`, so a script can do by name whatever the
+panel does. ``version`` counts the changes that alter the relit image, so the frame
+loop redraws the relit texture only when it changed (an unchanged frame redraws no
+relighting at all). No GL, window or GUI library is imported here.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from dataclasses import field as dc_field
+
+import numpy as np
+
+from rif.errors import InputError
+from rif.field import Field
+from rif.lights import DirectionalLight, Light, PointLight
+
+DISPLAY_MODES = ("relit", "truth", "error", "coverage", "depth")
+LIGHT_KINDS = ("point", "directional")
+POLICIES = ("clamp", "zero")
+MAX_LIGHTS = 64  # the panel stays usable; the GL relighter itself batches 256 per draw
+# A directional light must come from the camera's side (w_z < 0); widgets that edit the
+# direction keep it this far from the horizon instead of refusing each keystroke.
+MIN_DIRECTION_Z = 1e-3
+
+
+class ActionError(InputError):
+    """A scripted or typed action that cannot be applied; the message says why."""
+
+
+@dataclass
+class LightState:
+    """One editable light.
+
+    ``position`` ``(q, r, z)`` of a point light; ``direction`` (towards the light,
+    ``z < 0``) of a directional one; the light's intensity is ``intensity * colour``
+    (RGB; a one-channel field uses ``intensity`` times the colour's mean).
+    """
+
+    kind: str = "point"
+    position: list[float] = dc_field(default_factory=lambda: [0.0, 0.0, 0.0])
+    direction: list[float] = dc_field(default_factory=lambda: [0.0, 0.0, -1.0])
+    colour: list[float] = dc_field(default_factory=lambda: [1.0, 1.0, 1.0])
+    intensity: float = 1.0
+
+    def to_light(self, channels: int) -> Light:
+        """The ``rif.lights`` light this state describes, for a field of ``channels``."""
+        if channels == 3:
+            power = np.asarray(self.colour, np.float64) * self.intensity
+        else:
+            power = float(np.mean(self.colour)) * self.intensity
+        if self.kind == "point":
+            return PointLight(tuple(self.position), power)
+        return DirectionalLight(tuple(self.direction), power)
+
+    def key(self) -> tuple:
+        return (self.kind, *self.position, *self.direction, *self.colour, self.intensity)
+
+    def as_dict(self) -> dict:
+        return {"kind": self.kind, "position": list(self.position),
+                "direction": list(self.direction), "colour": list(self.colour),
+                "intensity": self.intensity}
+
+
+def light_state_from(light: Light) -> LightState:
+    """A :class:`LightState` from a ``rif.lights`` light (RGB intensity as colour)."""
+    power = np.asarray(light.intensity, np.float64)
+    scale = float(power.max()) if power.size else 1.0
+    colour = [1.0, 1.0, 1.0] if scale == 0 else list(np.resize(power / scale, 3))
+    if isinstance(light, DirectionalLight):
+        return LightState("directional", direction=list(light.direction), colour=colour,
+                          intensity=scale)
+    return LightState("point", position=list(light.position), colour=colour, intensity=scale)
+
+
+@dataclass
+class ViewerState:
+    """The viewer's editable state; see :data:`ACTIONS` for the ways to change it.
+
+    ``exposure`` is in stops: a pixel shows greylevel ``255 * E * 2**exposure / i_max``.
+    ``tolerance`` (greylevels) colours the error map. ``markers`` draws the lights over
+    the image.
+    """
+
+    field: Field
+    lights: list[LightState] = dc_field(default_factory=list)
+    selected: int = 0
+    mode: str = "relit"
+    exposure: float = 0.0
+    i_max: float = 1.0
+    srgb: bool = False
+    tolerance: float = 16.0
+    policy: str = "clamp"
+    markers: bool = True
+    has_truth: bool = False
+    version: int = 0
+    close_requested: bool = False
+    message: str = ""
+
+    # -- helpers ---------------------------------------------------------------------
+    def _changed(self) -> None:
+        self.version += 1
+
+    def selected_light(self) -> LightState | None:
+        return self.lights[self.selected] if self.lights else None
+
+    def rif_lights(self) -> list[Light]:
+        c = self.field.shape[2]
+        return [x.to_light(c) for x in self.lights]
+
+    def lights_key(self) -> tuple:
+        return (self.policy, *(x.key() for x in self.lights))
+
+    def grid_centre(self) -> tuple[float, float]:
+        (qa, qb), (ra, rb) = self.field.grid.q_range, self.field.grid.r_range
+        return (0.5 * (qa + qb), 0.5 * (ra + rb))
+
+    def step(self) -> float:
+        """The nudge of one key press or scroll notch: the smaller grid spacing."""
+        return min(self.field.grid.dq, self.field.grid.dr)
+
+    def _index(self, index: int | None) -> int:
+        if not self.lights:
+            raise ActionError("there is no light: add one first (action add_light)")
+        i = self.selected if index is None else int(index)
+        if not 0 <= i < len(self.lights):
+            raise ActionError(f"light index {index} is out of range 0..{len(self.lights) - 1}")
+        return i
+
+    # -- actions ---------------------------------------------------------------------
+    def add_light(self, kind: str = "point", position=None, direction=None, colour=None,
+                  intensity: float = 1.0) -> None:
+        """Add a light (default: a point light at the grid's centre) and select it."""
+        if len(self.lights) >= MAX_LIGHTS:
+            raise ActionError(f"at most {MAX_LIGHTS} lights; remove one first")
+        q, r = self.grid_centre()
+        previous = self.selected
+        self.lights.append(LightState("point", [q, r, 0.0]))
+        self.selected = len(self.lights) - 1
+        try:
+            self.set_light(None, kind=kind, position=position, direction=direction,
+                           colour=colour, intensity=intensity)
+        except ActionError:
+            self.lights.pop()
+            self.selected = previous
+            raise
+
+    def remove_light(self, index: int | None = None) -> None:
+        """Remove the selected light (or ``index``)."""
+        i = self._index(index)
+        del self.lights[i]
+        self.selected = min(self.selected, max(0, len(self.lights) - 1))
+        self._changed()
+
+    def select_light(self, index: int) -> None:
+        self.selected = self._index(index)
+
+    def set_light(self, index: int | None = None, *, kind=None, position=None, direction=None,
+                  colour=None, intensity=None) -> None:
+        """Set any of a light's fields; each value is checked before anything changes."""
+        light = self.lights[self._index(index)]
+        new = LightState(light.kind, list(light.position), list(light.direction),
+                         list(light.colour), light.intensity)
+        if kind is not None:
+            if kind not in LIGHT_KINDS:
+                raise ActionError(f"light kind must be one of {LIGHT_KINDS}, not {kind!r}")
+            new.kind = kind
+        if position is not None:
+            new.position = _vector(position, "position")
+        if direction is not None:
+            d = _vector(direction, "direction")
+            n = math.sqrt(sum(x * x for x in d))
+            if not n > 0 or d[2] / n >= 0:
+                raise ActionError(f"light direction must be non-zero with z < 0 (towards the "
+                                  f"camera's side), not {direction}")
+            new.direction = [x / n for x in d]
+        if colour is not None:
+            c = _vector(colour, "colour")
+            if min(c) < 0:
+                raise ActionError(f"light colour must be >= 0, not {colour}")
+            new.colour = c
+        if intensity is not None:
+            if not (math.isfinite(float(intensity)) and float(intensity) >= 0):
+                raise ActionError(f"light intensity must be finite and >= 0, not {intensity}")
+            new.intensity = float(intensity)
+        if self.field.depth is None and (new.kind == "directional" or new.position[2] != 0):
+            raise ActionError("off-plane and directional lights need depth and this field has "
+                              "none: keep z = 0, or open a field with a Z channel")
+        light.__dict__.update(new.__dict__)
+        self._changed()
+
+    def move_light(self, q: float, r: float, z: float | None = None) -> None:
+        """Move the selected point light to ``(q, r[, z])``."""
+        light = self.lights[self._index(None)]
+        self.set_light(None, position=[q, r, light.position[2] if z is None else z])
+
+    def move_light_z(self, dz: float) -> None:
+        """Move the selected point light along z by ``dz`` (off the qr plane)."""
+        light = self.lights[self._index(None)]
+        q, r, z = light.position
+        self.set_light(None, position=[q, r, z + float(dz)])
+
+    def set_mode(self, mode: str) -> None:
+        if mode not in DISPLAY_MODES:
+            raise ActionError(f"display mode must be one of {DISPLAY_MODES}, not {mode!r}")
+        if mode in ("truth", "error") and not self.has_truth:
+            raise ActionError(f"display mode {mode!r} needs the field's scene: rif view FIELD "
+                              "--scene SCENE")
+        if mode == "depth" and self.field.depth is None:
+            raise ActionError("display mode 'depth' needs a field with depth (a Z channel)")
+        self.mode = mode
+
+    def set_exposure(self, stops: float) -> None:
+        self.exposure = _finite(stops, "exposure")
+
+    def set_i_max(self, value: float) -> None:
+        v = _finite(value, "I_max")
+        if not v > 0:
+            raise ActionError(f"I_max must be > 0, not {value}")
+        self.i_max = v
+
+    def set_srgb(self, on: bool) -> None:
+        self.srgb = bool(on)
+
+    def set_tolerance(self, greylevels: float) -> None:
+        v = _finite(greylevels, "tolerance")
+        if not v > 0:
+            raise ActionError(f"tolerance must be > 0 greylevels, not {greylevels}")
+        self.tolerance = v
+
+    def set_policy(self, policy: str) -> None:
+        if policy not in POLICIES:
+            raise ActionError(f"out-of-grid policy must be one of {POLICIES}, not {policy!r}")
+        self.policy = policy
+        self._changed()
+
+    def set_markers(self, on: bool) -> None:
+        self.markers = bool(on)
+
+    def close(self) -> None:
+        self.close_requested = True
+
+    def apply(self, name: str, args: dict | None = None) -> None:
+        """Run the action ``name`` with keyword ``args`` (a script's ``action`` step)."""
+        if name not in ACTIONS:
+            raise ActionError(f"unknown action {name!r}; actions are {', '.join(ACTIONS)}")
+        try:
+            getattr(self, name)(**(args or {}))
+        except TypeError as exc:
+            raise ActionError(f"action {name}: bad arguments {args}: {exc}") from None
+
+    def summary(self) -> dict:
+        return {"lights": [x.as_dict() for x in self.lights], "selected": self.selected,
+                "mode": self.mode, "exposure": self.exposure, "i_max": self.i_max,
+                "srgb": self.srgb, "tolerance": self.tolerance, "policy": self.policy}
+
+
+ACTIONS = (
+    "add_light", "remove_light", "select_light", "set_light", "move_light", "move_light_z",
+    "set_mode", "set_exposure", "set_i_max", "set_srgb", "set_tolerance", "set_policy",
+    "set_markers", "close",
+)
+
+
+def _vector(value, name: str) -> list[float]:
+    try:
+        v = [float(x) for x in value]
+    except (TypeError, ValueError):
+        raise ActionError(f"light {name} must be 3 numbers, not {value!r}") from None
+    if len(v) != 3 or not all(math.isfinite(x) for x in v):
+        raise ActionError(f"light {name} must be 3 finite numbers, not {value!r}")
+    return v
+
+
+def _finite(value, name: str) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ActionError(f"{name} must be a number, not {value!r}") from None
+    if not math.isfinite(v):
+        raise ActionError(f"{name} must be finite, not {value}")
+    return v
