@@ -132,16 +132,16 @@ def test_failed_write_keeps_existing_file(tmp_path):
 def test_interrupted_write_leaves_no_partial_file(tmp_path, monkeypatch):
     rng = fresh_rng("interrupt")
     path = tmp_path / "f.exr"
-    class Boom(Exception):
+    class BoomError(Exception):
         pass
 
     def explode(self, filename):
         with open(filename, "wb") as f:
             f.write(b"partial")
-        raise Boom
+        raise BoomError
 
     monkeypatch.setattr(OpenEXR.File, "write", explode)
-    with pytest.raises(Boom):
+    with pytest.raises(BoomError):
         write_field(path, random_field(rng))
     assert list(tmp_path.iterdir()) == []
 
@@ -161,7 +161,7 @@ def test_info_json(tmp_path, capsys):
 
 
 def test_field_model_validation():
-    with pytest.raises(rif.FieldError, match="dq must be > 0, not -0.1"):
+    with pytest.raises(rif.FieldError, match=r"dq must be > 0, not -0\.1"):
         rif.LightGrid(0, -0.1, 3, 0, 0.1, 3)
     with pytest.raises(rif.FieldError, match="nr must be an integer >= 2"):
         rif.LightGrid(0, 0.1, 3, 0, 0.1, 1)

@@ -157,7 +157,7 @@ def test_off_plane_query_hits_the_plane_and_attenuates():
     light = PointLight((0.3, -0.2, -0.7))
     qr, factor, lit = plane_query(points, light)
     L = np.array(light.position)
-    qstar = np.concatenate([qr, np.zeros(qr.shape[:-1] + (1,))], axis=-1)
+    qstar = np.concatenate([qr, np.zeros((*qr.shape[:-1], 1))], axis=-1)
     cross = np.cross(qstar - points, L - points)
     assert np.max(np.abs(cross[valid])) < 1e-12
     expect = (np.linalg.norm(qstar - points, axis=-1) / np.linalg.norm(L - points, axis=-1)) ** 2
