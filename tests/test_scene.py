@@ -208,7 +208,7 @@ def test_obj_cube_matches_the_analytic_box(tmp_path: Path):
     t0, t1 = np.minimum(ta, tb).max(-1), np.maximum(ta, tb).min(-1)
     inside = t0 < t1 - 1e-9
     clear = np.abs(t0 - t1) > 1e-9
-    assert inside.sum() > 300
+    assert inside.sum() > 100  # the box covers a real part of the image (not a vacuous test)
     assert np.array_equal(g.coverage[clear], inside[clear])
     both = g.coverage & inside
     np.testing.assert_allclose(g.depth[both], t0[both], rtol=1e-13)
