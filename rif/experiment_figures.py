@@ -6,7 +6,6 @@ returns the list of files it wrote. Histograms use ``rif.plots.save_histograms``
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -18,17 +17,11 @@ DPI = 90  # small PNGs (each well under 200 KB)
 COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:purple")
 
 
-def _readable(path: Path) -> str:
-    """Make a written figure world-readable (atomic writes start as 0600) and name it."""
-    os.chmod(path, 0o644)
-    return str(path)
-
-
 def _save(fig, path: Path) -> str:
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", bbox_inches="tight", dpi=DPI)
     _pyplot().close(fig)
-    return _readable(path)
+    return str(path)
 
 
 def _folder(out: Path) -> Path:
@@ -55,7 +48,7 @@ def onplane_figures(out: Path, result: dict, errors: dict, images: dict,
         path = out / f"onplane-hist-{mode}.png"
         save_histograms(path, curves, tol, title=f"{result['scene']}: {len(result['lights'])} "
                         f"random on-plane lights per field (cf. Fig. 10 d/e)")
-        written.append(_readable(path))
+        written.append(str(path))
     plt = _pyplot()
     modes = [m for m in names if any(r["mode"] == m for r in result["fields"])]
     fig, axes = plt.subplots(len(modes), 3, figsize=(9.5, 2.6 * len(modes)), squeeze=False)

@@ -206,6 +206,12 @@ def relight(
     light's query fell outside the grid (``zero``), where an off-plane light is not on
     the camera's side of the surface point, where depth is missing, or off the mask.
     """
+    return _relight(field, lights, policy, dtype, lambda: surface_points(field, depth))
+
+
+def _relight(field: Field, lights: Sequence[Light], policy: str, dtype, surface) -> Relit:
+    """:func:`relight` with the surface points supplied by ``surface()`` (called only
+    when some light needs depth, so a relighter can compute them once)."""
     dtype = np.dtype(dtype)
     if dtype not in (np.float32, np.float64):
         raise ValueError(f"relight dtype must be float32 or float64, not {dtype}")
@@ -222,7 +228,7 @@ def relight(
     weighted_sum(field.samples, weights, image)
 
     if off_plane:
-        points, valid = surface_points(field, depth)
+        points, valid = surface()
         coverage &= valid
         for light in off_plane:
             qr, factor, lit = plane_query(points, light)
@@ -245,8 +251,17 @@ class NumpyRelighter:
     def __init__(self, field: Field, *, dtype: type = np.float32) -> None:
         self.field = field
         self.dtype = np.dtype(dtype)
+        self._surface_depth = None  # the depth map the cached surface points came from
+        self._surface = None
 
     def relight(
         self, lights: Sequence[Light], *, policy: str = "clamp", depth: np.ndarray | None = None
     ) -> Relit:
-        return relight(self.field, lights, policy=policy, dtype=self.dtype, depth=depth)
+        return _relight(self.field, lights, policy, self.dtype, lambda: self._points(depth))
+
+    def _points(self, depth: np.ndarray | None):
+        # Surface points depend only on the depth map: computed once per map, not per frame.
+        if self._surface is None or self._surface_depth is not depth:
+            self._surface = surface_points(self.field, depth)
+            self._surface_depth = depth
+        return self._surface

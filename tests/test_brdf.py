@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import warnings
 
 import numpy as np
@@ -24,6 +23,8 @@ from rif.brdf import (
     parse_brdf,
 )
 from rif.errors import InputError
+
+from .helpers import fresh_rng
 
 EPS64 = np.finfo(np.float64).eps
 FD_H = 1e-5  # central-difference step in the components of l (near eps**(1/3) for float64)
@@ -51,9 +52,7 @@ FD_MODELS = [
 
 @pytest.fixture
 def rng() -> np.random.Generator:
-    seed = int(os.environ.get("RIF_TEST_SEED", np.random.SeedSequence().entropy % 2**32))
-    print(f"test_brdf seed = {seed}")
-    return np.random.default_rng(seed)
+    return fresh_rng("brdf")
 
 
 def _hemisphere(rng: np.random.Generator, n: int, zmin: float) -> np.ndarray:

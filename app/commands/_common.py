@@ -49,7 +49,7 @@ def _plain(value):
 def emit(args: argparse.Namespace, figures: dict, text: str) -> None:
     """Print ``figures`` as one JSON object with --json, else the human text."""
     if getattr(args, "json", False):
-        json.dump(figures, sys.stdout, default=_plain)
+        json.dump(figures, sys.stdout, default=_plain, allow_nan=False)
         sys.stdout.write("\n")
     else:
         print(text)

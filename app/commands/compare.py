@@ -15,7 +15,7 @@ def register(subparsers) -> None:
     p.add_argument("a", help="image to judge (.exr)")
     p.add_argument("b", help="reference image (.exr)")
     p.add_argument("--imax", type=float, default=None,
-                   help="exposure of greylevel 255 (default: the references's rif.imax attribute)")
+                   help="exposure of greylevel 255 (default: the reference's rif.imax attribute)")
     p.add_argument("--tolerance", type=float, default=DEFAULT_TOLERANCE,
                    help="tolerance in greylevels (default 16)")
     add_json(p)
@@ -25,7 +25,7 @@ def register(subparsers) -> None:
 def run(args) -> int:
     a, imax_a = read_image(args.a)
     b, imax_b = read_image(args.b)
-    i_max = args.imax or imax_b or imax_a
+    i_max = args.imax if args.imax is not None else (imax_b or imax_a)
     if i_max is None:
         raise InputError("neither image records rif.imax: give --imax")
     stats = compare(a, b, i_max, tolerance=args.tolerance)

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rif.errors import InputError
 from rif.io.atomic import atomic_path
 from rif.io.images import write_image
 from rif.lights import PointLight
@@ -41,7 +42,11 @@ def run(args) -> int:
     from rif.scene import gbuffer, load_scene
     from rif.truth import exposure, synthesize
 
+    if args.lights < 1:
+        raise InputError(f"--lights must be >= 1, not {args.lights}")
     out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out} exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     scene = load_scene(args.scene)

@@ -1,6 +1,6 @@
 """``rif truth SCENE --light ... -o OUT``: the exact (float64) image of a scene.
 
-SCENE is a preset name (``rif truth --list``) or a TOML path.
+SCENE is a preset name (see the README's presets table) or a TOML path.
 """
 
 from __future__ import annotations

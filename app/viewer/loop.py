@@ -26,6 +26,7 @@ from PIL import Image
 
 from rif.errors import InputError
 from rif.field import Field
+from rif.io.atomic import atomic_path
 from rif.lights import Light
 
 from . import script as scripting
@@ -219,7 +220,8 @@ class Viewer:
     def _save(self, name: str) -> None:
         path = Path(self.opts.screenshot_dir) / name
         path.parent.mkdir(parents=True, exist_ok=True)
-        Image.fromarray(self.window.read_pixels()).save(path)
+        with atomic_path(path) as tmp:
+            Image.fromarray(self.window.read_pixels()).save(tmp, format="PNG")
         self.screenshots.append(str(path))
 
     def step(self, dt: float) -> bool:

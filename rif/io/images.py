@@ -46,6 +46,8 @@ def write_image(
     c = image.shape[-1]
     if c not in (1, 3):
         raise InputError(f"image must have 1 or 3 channels, not {c}")
+    if not np.all(np.isfinite(image)):
+        raise ValueError(f"{path}: the image holds NaN or Inf; refusing to write it")
     with atomic_path(path) as tmp:
         if suffix == ".png":
             pixels = to_display(image, i_max, display)
