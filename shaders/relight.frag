@@ -1,14 +1,19 @@
 #version 330 core
-// On-plane relighting (rif.relight.relight): per pixel, the superposition over the
-// lights of the bilinear interpolation of the four samples around each light's
-// (q, r), times its intensity. One draw covers one field chunk and one batch of
-// lights; rif/gl/relighter.py adds the draws of several chunks or batches.
+// Relighting (rif.relight.relight): per pixel, the superposition over the lights of the
+// bilinear interpolation of the four samples around each light's qr query, times its
+// gain and intensity. On-plane lights query their own (q, r) with gain 1; with
+// DEPTH_MODE != 0 (a scene with off-plane or directional lights) the others query q*
+// from the pixel's surface point (include/offplane.glsl). One draw covers one field
+// chunk and one batch of lights; rif/gl/relighter.py adds the draws of several chunks
+// or batches.
 //
 // f_relit.rgb (or .r for one channel) is the relit value; the next component counts
-// the reasons the pixel is not covered (a light outside the grid under POLICY_ZERO,
-// the mask): coverage is "count == 0".
+// the reasons the pixel is not covered (a query outside the grid under POLICY_ZERO,
+// the mask, an off-plane light with no surface point or not on the camera's side of
+// it): coverage is "count == 0".
 
 #include "include/lights_onplane.glsl"
+#include "include/offplane.glsl"
 #include "include/bilinear_weights.glsl"
 #include "include/qr_fetch.glsl"
 #include "include/mask.glsl"
@@ -18,11 +23,22 @@ out vec4 f_relit;
 void main() {
     vec3 sum = vec3(0.0);
     float uncovered = mask_uncovered();
+#if DEPTH_MODE != 0
+    vec3 A;
+    bool has_point = surface_point(A);
+#endif
     for (int l = 0; l < u_light_count; ++l) {
         vec2 qr;
         float gain;
         if (!light_query_onplane(l, qr, gain)) {
+#if DEPTH_MODE != 0
+            if (!has_point || !light_query_offplane(l, A, qr, gain)) {
+                uncovered += 1.0;
+                continue;
+            }
+#else
             continue;
+#endif
         }
         ivec2 ij0;
         vec2 w;

@@ -32,9 +32,11 @@ def gl_context():
 
 @pytest.fixture
 def gl_ctx(gl_context):
-    """The session context for one test; no GL error may be pending before or after."""
-    error = gl_context.error
-    assert error == "GL_NO_ERROR", f"{error} pending before the test (left by an earlier one)"
-    yield gl_context
-    error = gl_context.error
-    assert error == "GL_NO_ERROR", f"the test left {error}"
+    """The session context for one test, made current (a CLI run that made and released
+    its own context leaves none current); no GL error may be pending before or after."""
+    with gl_context:  # current again, whatever another context's release left current
+        error = gl_context.error
+        assert error == "GL_NO_ERROR", f"{error} pending before the test (left by an earlier one)"
+        yield gl_context
+        error = gl_context.error
+        assert error == "GL_NO_ERROR", f"the test left {error}"

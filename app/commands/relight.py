@@ -1,4 +1,13 @@
-"""``rif relight FIELD --light Q,R[:I] ... -o OUT``: relight a field under novel lights.
+"""``rif relight FIELD --light Q,R[,Z][:I] --directional X,Y,Z[:E] ... -o OUT``: relight a
+field under novel lights.
+
+Lights on the qr plane (``Z`` = 0 or left out) need nothing but the field. Lights off
+it (``Z`` != 0) and directional lights are relit from depth: the field's own ``Z``
+channel or ``--depth`` (an EXR depth map, channel ``Z`` or ``Y``, distance along each
+pixel's ray), used as it is (``--layers exact``, the default) or quantised into depth
+layers (``--layers auto``: the paper's Eq. (6)/(7) for B0/B1 of the field's scene, or
+of ``--brdf``, at ``--tolerance`` greylevels; ``--layers N``: N layers uniform in
+radiometric depth).
 
 Backends: ``gl`` (3D textures + GLSL, the default when an OpenGL 3.3 context can be
 made) or ``numpy`` (the float64/float32 reference). PNG output is linear greylevels
@@ -8,14 +17,23 @@ made) or ``numpy`` (the float64/float32 reference). PNG output is linear greylev
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import numpy as np
 
+from rif.errors import InputError
 from rif.io.fieldfile import read_field
 from rif.io.images import DISPLAYS, write_image
+from rif.layers import DEFAULT_TOLERANCE, LayeredDepth, layer_depth, parse_layers
+from rif.lights import DirectionalLight, PointLight
 from rif.relight import POLICIES, NumpyRelighter
 
 from ._common import add_json, add_lights, emit, lights_from
+
+
+LAYER_NOTE = ("depth layers bound the error of point lights behind the qr plane (Eq. (5): "
+              "I x the tolerance); directional lights and lights in front of the plane are "
+              "relit from the layer depth without that guarantee: use --layers exact for them")
 
 
 def register(subparsers) -> None:
@@ -34,6 +52,17 @@ def register(subparsers) -> None:
                    help="numpy: arithmetic precision")
     p.add_argument("--policy", choices=POLICIES, default="clamp",
                    help="lights outside the grid: clamp to the edge sample, or zero (+ coverage)")
+    p.add_argument("--depth", default=None, metavar="PATH",
+                   help="depth map for off-plane/directional lights (.exr, channel Z or Y: "
+                        "distance along each pixel's ray; default the field's Z channel)")
+    p.add_argument("--layers", default="exact", metavar="auto|N|exact",
+                   help="depth as it is (exact, the default), the paper's depth layers (auto) "
+                        "or N layers uniform in radiometric depth")
+    p.add_argument("--brdf", default=None, metavar="SPEC",
+                   help="BRDF whose B0/B1 set --layers auto (default: the materials of the "
+                        "scene the field was made from, else Lambertian rho = 1/pi)")
+    p.add_argument("--tolerance", type=float, default=DEFAULT_TOLERANCE,
+                   help="greylevels of off-plane error the auto layers allow (default 16)")
     p.add_argument("--display", choices=DISPLAYS, default="linear", help="PNG encoding")
     add_json(p)
     p.set_defaults(func=run)
@@ -62,15 +91,69 @@ def make_relighter(field, backend: str | None, variant: str, precision: str, dty
     return NumpyRelighter(field, dtype=np.dtype(dtype)), "numpy"
 
 
+def read_depth_map(path: str | Path, shape: tuple[int, int]) -> np.ndarray:
+    """An EXR depth map: channel ``Z`` (or ``Y``), float ``(H, W)`` of ``shape``."""
+    import OpenEXR
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"--depth {path}: no such file")
+    try:
+        with OpenEXR.File(str(path), separate_channels=True) as exr:
+            channels = {n: ch.pixels for n, ch in exr.channels().items()}
+    except Exception as exc:
+        raise InputError(f"--depth {path}: not a readable OpenEXR image "
+                         f"({' '.join(str(exc).split())})") from None
+    name = next((n for n in ("Z", "Y") if n in channels), None)
+    if name is None:
+        raise InputError(f"--depth {path}: needs a channel Z or Y, has {sorted(channels)[:6]}")
+    depth = np.asarray(channels[name], np.float32)
+    if depth.shape != shape:
+        raise InputError(f"--depth {path}: the map is {depth.shape[1]}x{depth.shape[0]} but the "
+                         f"field is {shape[1]}x{shape[0]} pixels")
+    return depth
+
+
+def _depth_for(args, field, lights) -> tuple[np.ndarray | LayeredDepth | None, dict]:
+    """The depth the lights need (none for on-plane lights) and its JSON figures."""
+    mode = parse_layers(args.layers)
+    if not any(not (isinstance(x, PointLight) and x.on_plane) for x in lights):
+        return None, {"depth": None, "layers": None, "notes": []}
+    depth = read_depth_map(args.depth, field.shape[:2]) if args.depth else None
+    if depth is None and field.depth is None:
+        raise InputError("off-plane and directional lights need depth: the field has no Z "
+                         "channel; give --depth PATH or recover one with `rif depth`")
+    chosen = layer_depth(field, mode, depth=depth, brdf=args.brdf, tolerance=args.tolerance)
+    notes = []
+    if isinstance(chosen, LayeredDepth) and any(
+            isinstance(x, DirectionalLight) or x.position[2] > 0 for x in lights):
+        notes.append(LAYER_NOTE)
+    figures = {"depth": str(args.depth) if args.depth else "field",
+               "layers": chosen.summary() if isinstance(chosen, LayeredDepth) else "exact",
+               "notes": notes}
+    return chosen, figures
+
+
 def run(args) -> int:
     lights = lights_from(args)
     field = read_field(args.field)
-    relighter, backend = make_relighter(field, args.backend, args.variant, args.precision, args.dtype)
-    relit = relighter.relight(lights, policy=args.policy)
+    depth, depth_figures = _depth_for(args, field, lights)
+    relighter, backend = make_relighter(field, args.backend, args.variant, args.precision,
+                                        args.dtype)
+    relit = relighter.relight(lights, policy=args.policy, depth=depth)
     write_image(args.out, relit.image, field.i_max, display=args.display)
     covered = float(np.mean(relit.coverage))
+    kinds = {"on_plane": sum(isinstance(x, PointLight) and x.on_plane for x in lights),
+             "off_plane": sum(isinstance(x, PointLight) and not x.on_plane for x in lights),
+             "directional": sum(isinstance(x, DirectionalLight) for x in lights)}
     figures = {"out": str(args.out), "backend": backend, "lights": len(lights),
-               "coverage": covered, "max_exposure": float(relit.image.max()), "i_max": field.i_max}
-    emit(args, figures, f"wrote {args.out} ({backend}, {len(lights)} light(s), "
+               "light_kinds": kinds, "coverage": covered,
+               "max_exposure": float(relit.image.max()), "i_max": field.i_max, **depth_figures}
+    layers = depth_figures["layers"]
+    note = f", {layers['layers']} depth layers" if isinstance(layers, dict) else ""
+    if not args.json:
+        for text in depth_figures["notes"]:
+            print(f"rif relight: note: {text}", file=sys.stderr)
+    emit(args, figures, f"wrote {args.out} ({backend}, {len(lights)} light(s){note}, "
                         f"{100 * covered:.1f}% of pixels covered)")
     return 0

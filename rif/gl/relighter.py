@@ -1,10 +1,17 @@
-"""``GLRelighter``: on-plane relighting in GLSL, the twin of ``NumpyRelighter``.
+"""``GLRelighter``: relighting in GLSL, the twin of ``NumpyRelighter``.
 
 The field is uploaded once (``rif.gl.textures``); a relight writes the light
 uniforms and draws one full-screen triangle per (field chunk, light batch) into a
 float32 framebuffer, then reads it back. ``relight()`` returns the same ``Relit``
 as ``rif.relight.relight``; ``render()`` only draws (for benchmarks and viewers,
 the result stays in ``output_texture``).
+
+Off-plane point lights and directional lights need depth: the field's own ``Z`` (or a
+``depth=`` array), uploaded as R32F (``DEPTH_MODE`` exact), or depth layers
+(``rif.layers.LayeredDepth``: an R8UI/R16UI index map and an R32F table, ``DEPTH_MODE``
+layers). Depth is uploaded the first time a light set needs it, never for a set of
+on-plane lights, which runs the unchanged on-plane program (``DEPTH_MODE 0``);
+``depth_bytes`` counts what was uploaded.
 """
 
 from __future__ import annotations
@@ -16,38 +23,53 @@ import numpy as np
 
 from ..errors import InputError
 from ..field import Field
-from ..lights import Light, LightError, PointLight, intensity_for_channels
+from ..layers import LayeredDepth, pixel_geometry
+from ..lights import DirectionalLight, Light, LightError, PointLight, intensity_for_channels
 from ..relight import POLICIES, Relit
 from .programs import get_program
-from .textures import PRECISIONS, upload_field
+from .textures import (
+    PRECISIONS, DepthTextures, upload_exact_depth, upload_field, upload_layered_depth,
+)
 
 if TYPE_CHECKING:
     import moderngl
 
 VARIANTS = ("hardware", "exact")
+DEPTH_MODES = {"none": 0, "layers": 1, "exact": 2}  # the shader's DEPTH_MODE
 LIGHT_BATCH = 256  # lights per draw: 2 vec4 each, within GL 3.3's 1024 fragment uniform vectors
 VERTEX, FRAGMENT = "fullscreen.vert", "relight.frag"
 
 
-def light_uniforms(lights: Sequence[Light], channels: int) -> tuple[np.ndarray, np.ndarray]:
+def needs_depth(light: Light) -> bool:
+    """Whether a light is off the qr plane or directional (relit from depth)."""
+    return not (isinstance(light, PointLight) and light.on_plane)
+
+
+def light_uniforms(lights: Sequence[Light], channels: int, offplane: bool = False
+                   ) -> tuple[np.ndarray, np.ndarray]:
     """The ``u_light_position`` / ``u_light_intensity`` arrays of ``lights``.
 
-    Returns float32 ``(n, 4)`` homogeneous positions (``w = 1`` point, ``w = 0``
-    directional) and float32 ``(n, 3)`` RGB intensities (a scalar repeated).
+    Returns float32 ``(n, 4)`` homogeneous positions (``w = 1`` point at ``(q, r, z)``,
+    ``w = 0`` directional, ``xyz`` the unit direction towards the light) and float32
+    ``(n, 3)`` RGB intensities (a scalar repeated).
 
     Raises
     ------
-    LightError : a light that is not on the qr plane (the on-plane shaders cannot
-        relight it), or an RGB intensity on a one-channel field.
+    LightError : with ``offplane`` False, a light that is not on the qr plane (there is
+        no depth to relight it from); an RGB intensity on a one-channel field.
     """
     position = np.zeros((len(lights), 4), np.float32)
     intensity = np.zeros((len(lights), 3), np.float32)
     for n, light in enumerate(lights):
-        if not isinstance(light, PointLight) or not light.on_plane:
+        if needs_depth(light) and not offplane:
             raise LightError(
-                f"{light!r} is not on the qr plane; off-plane and directional lights need depth"
+                f"{light!r} is not on the qr plane: off-plane and directional lights need "
+                "depth (a program compiled with DEPTH_MODE != 0)"
             )
-        position[n] = (*light.position, 1.0)
+        if isinstance(light, DirectionalLight):
+            position[n] = (*light.direction, 0.0)
+        else:
+            position[n] = (*light.position, 1.0)
         power = intensity_for_channels(light, channels)
         intensity[n] = np.resize(power, 3)
     return position, intensity
@@ -69,6 +91,10 @@ class GLRelighter:
     variant : ``"hardware"`` (the texture unit's linear filter interpolates in q) or
         ``"exact"`` (``texelFetch`` and ``mix`` in the shader).
     max_texture_size, byte_budget : splitting limits, see ``rif.gl.textures``.
+    depth : the depth off-plane and directional lights are relit from: a float array
+        ``(H, W)`` (distance along each ray; exact), a ``rif.layers.LayeredDepth``
+        (layers), or None for the field's own ``Z``. Uploaded on the first light set
+        that needs it; an array is uploaded once per object (do not change it in place).
     """
 
     def __init__(
@@ -80,6 +106,7 @@ class GLRelighter:
         variant: str = "hardware",
         max_texture_size: int | None = None,
         byte_budget: int | None = None,
+        depth: np.ndarray | LayeredDepth | None = None,
     ) -> None:
         if variant not in VARIANTS:
             raise InputError(f"GL variant must be one of {VARIANTS}, not {variant!r}")
@@ -114,11 +141,17 @@ class GLRelighter:
         self.output_texture.filter = (ctx.NEAREST, ctx.NEAREST)
         self.fbo = ctx.framebuffer(color_attachments=[self.output_texture])
         self._vaos: dict = {}
+        self._depth_source = depth
+        self._depth: DepthTextures | None = None  # uploaded on first need
+        self._depth_of: object = None  # the source it was uploaded from
+        self.depth_bytes = 0  # bytes of depth ever uploaded (0 for on-plane light sets)
 
     # -- drawing ---------------------------------------------------------------------
 
-    def _program(self, lights: int, policy: str) -> tuple[moderngl.Program, moderngl.VertexArray]:
+    def _program(self, lights: int, policy: str, depth_mode: str = "none"
+                 ) -> tuple[moderngl.Program, moderngl.VertexArray]:
         defines = {
+            "DEPTH_MODE": DEPTH_MODES[depth_mode],
             "CHANNELS": self.channels,
             "MAX_LIGHTS": _bucket(lights),
             "POLICY_ZERO": int(policy == "zero"),
@@ -137,23 +170,85 @@ class GLRelighter:
         _set(prog, "u_storage_scale", self.storage_scale)
         _set(prog, "u_field", 0)
         _set(prog, "u_mask", 1)
+        if depth_mode != "none":
+            self._set_depth_uniforms(prog)
         return prog, self._vaos[prog]
 
-    def render(self, lights: Sequence[Light], policy: str = "clamp") -> None:
+    def _set_depth_uniforms(self, prog) -> None:
+        cam = self.field.camera
+        rays = cam.R @ np.linalg.inv(cam.K)  # pixel (u, v, 1) -> world ray, as Camera.rays
+        if "u_ray_matrix" in prog:
+            prog["u_ray_matrix"].write(np.ascontiguousarray(rays.T, np.float32).tobytes())
+        _set(prog, "u_camera_centre", tuple(float(x) for x in cam.C))
+        _set(prog, "u_depth", 2)
+        _set(prog, "u_depth_layer", 2)
+        _set(prog, "u_layer_rep", 3)
+        source = self._depth_of
+        if isinstance(source, LayeredDepth):
+            _set(prog, "u_no_layer", source.no_layer)
+            t = source.table
+            kappa = (t.eps_tilde, 3.0 * t.b0, t.b1) if t.space == "radiometric" else (0.0,) * 3
+            _set(prog, "u_layer_kappa", kappa)
+
+    def _ensure_depth(self, depth) -> DepthTextures:
+        """The uploaded depth of ``depth`` (or the relighter's, or the field's own),
+        uploading it when it is not the one on the GPU already.
+
+        Raises
+        ------
+        LightError : there is no depth.
+        InputError : a depth or layered depth that does not fit the field.
+        """
+        source = depth if depth is not None else (
+            self._depth_source if self._depth_source is not None else self.field.depth)
+        if source is None:
+            raise LightError(
+                "lights not on the qr plane: off-plane and directional lights need depth, and "
+                "the field has none (give a depth map, --depth, or recover one with `rif depth`)")
+        if self._depth is not None and source is self._depth_of:
+            return self._depth
+        if isinstance(source, LayeredDepth):
+            textures = self._upload_layers(source)
+        else:
+            _, _, _, valid = pixel_geometry(self.field, source)
+            textures = upload_exact_depth(self.ctx, np.asarray(source, np.float64), valid)
+        if self._depth is not None:
+            self._depth.release()
+        self._depth, self._depth_of = textures, source
+        self.depth_bytes += textures.nbytes
+        return textures
+
+    def _upload_layers(self, layered: LayeredDepth) -> DepthTextures:
+        cam, own = layered.camera, self.field.camera
+        if not (cam.width == own.width and cam.height == own.height and np.array_equal(cam.K, own.K)
+                and np.array_equal(cam.R, own.R) and np.array_equal(cam.C, own.C)):
+            raise InputError("the layered depth was made for another camera than the field's")
+        index = layered.index
+        if self.field.mask is not None:  # the NumPy reference's rule: no depth off the mask
+            index = np.where(self.field.mask, index, layered.no_layer).astype(index.dtype)
+        return upload_layered_depth(self.ctx, index, layered.table.representatives)
+
+    def render(self, lights: Sequence[Light], policy: str = "clamp",
+               depth: np.ndarray | LayeredDepth | None = None) -> None:
         """Draw the relit image into ``output_texture`` (no readback, no synchronisation).
+
+        ``depth`` overrides the relighter's depth for off-plane and directional lights
+        (see the class); a light set of on-plane lights uses (and uploads) none.
 
         Sets blending (off, or ``ONE, ONE`` add for the later draws of a tile), turns
         depth test and face culling off, and rebinds the framebuffer bound before.
 
         Raises
         ------
-        LightError : a light the on-plane shaders cannot relight.
+        LightError : an off-plane or directional light and no depth.
         ValueError : an unknown policy.
         """
         if policy not in POLICIES:
             raise ValueError(f"out-of-grid policy must be one of {POLICIES}, not {policy!r}")
-        position, intensity = light_uniforms(lights, self.channels)
-        prog, vao = self._program(len(lights), policy)
+        offplane = any(needs_depth(x) for x in lights)
+        position, intensity = light_uniforms(lights, self.channels, offplane=offplane)
+        textures = self._ensure_depth(depth) if offplane else None
+        prog, vao = self._program(len(lights), policy, textures.mode if textures else "none")
         size = prog["u_light_position"].array_length if "u_light_position" in prog else 1
         starts = range(0, max(len(lights), 1), size)
         ctx = self.ctx
@@ -161,6 +256,10 @@ class GLRelighter:
         self.fbo.use()
         if self._mask is not None:
             self._mask.use(1)
+        if textures is not None:
+            textures.depth.use(2)
+            if textures.table is not None:
+                textures.table.use(3)
         ctx.disable(ctx.BLEND | ctx.DEPTH_TEST | ctx.CULL_FACE)
         ctx.blend_func = ctx.ONE, ctx.ONE
         ctx.blend_equation = ctx.FUNC_ADD
@@ -211,17 +310,18 @@ class GLRelighter:
     def relight(
         self, lights: Sequence[Light], *, policy: str = "clamp", depth: np.ndarray | None = None
     ) -> Relit:
-        """Relight under on-plane ``lights``; the same contract as ``NumpyRelighter``.
+        """Relight under ``lights``; the same contract as ``NumpyRelighter``.
 
-        ``depth`` is accepted for the shared signature; on-plane lights need none, and
-        the GL path refuses off-plane and directional lights until it has depth layers.
+        ``depth``: for off-plane and directional lights, a float array ``(H, W)`` or a
+        ``rif.layers.LayeredDepth`` (default: the relighter's, else the field's ``Z``);
+        on-plane lights need none.
 
         Returns
         -------
         Relit with ``image`` float32 ``(H, W, C)`` read back from the float32
         framebuffer, and ``coverage`` bool ``(H, W)``.
         """
-        self.render(lights, policy)
+        self.render(lights, policy, depth)
         h, w, c = self.field.shape
         raw = self.fbo.read(viewport=(0, 0, w, h), components=self._components, dtype="f4")
         out = np.frombuffer(raw, np.float32).reshape(h, w, self._components)
@@ -237,6 +337,9 @@ class GLRelighter:
         self._vaos = {}
         if self._mask is not None:
             self._mask.release()
+        if self._depth is not None:
+            self._depth.release()
+            self._depth = self._depth_of = None
         if self.ctx.fbo is self.fbo:  # never leave a deleted framebuffer bound
             self.ctx.detect_framebuffer(0).use()
         self.fbo.release()

@@ -227,3 +227,57 @@ def upload_field(
         tex.repeat_x = tex.repeat_y = tex.repeat_z = False
         out.append(FieldTexture(plan, tex))
     return out, float(2.0**-k)
+
+
+@dataclass
+class DepthTextures:
+    """The depth a relight of off-plane or directional lights reads (uploaded only then).
+
+    ``mode`` ``"exact"``: ``depth`` is an R32F ``(W, H)`` texture of the distance ``a``
+    along each ray (0 where there is none). ``"layers"``: ``depth`` is an R8UI/R16UI
+    ``(W, H)`` layer-index map, ``table`` an R32F ``(K, 1)`` row of representative
+    radiometric depths. ``nbytes`` counts every byte uploaded.
+    """
+
+    mode: str
+    depth: moderngl.Texture
+    table: moderngl.Texture | None
+    nbytes: int
+
+    def release(self) -> None:
+        self.depth.release()
+        if self.table is not None:
+            self.table.release()
+
+
+def upload_exact_depth(ctx: moderngl.Context, depth: np.ndarray, valid: np.ndarray
+                       ) -> DepthTextures:
+    """Upload per-pixel depth ``(H, W)`` (float, distance along the ray) as R32F; pixels
+    not ``valid`` (bool ``(H, W)``) hold 0, which the shader reads as "no surface point".
+    Row ``v`` of the image is texture row ``y = v``, like the mask."""
+    data = np.ascontiguousarray(np.where(valid, depth, 0.0), np.float32)
+    h, w = data.shape
+    tex = ctx.texture((w, h), 1, data.tobytes(), dtype="f4")
+    tex.filter = (ctx.NEAREST, ctx.NEAREST)
+    return DepthTextures("exact", tex, None, data.nbytes)
+
+
+def upload_layered_depth(ctx: moderngl.Context, index: np.ndarray,
+                         representatives: np.ndarray) -> DepthTextures:
+    """Upload a layer-index map (uint8 or uint16 ``(H, W)``) as R8UI/R16UI and the layer
+    table's representatives (float ``(K,)``) as an R32F ``(K, 1)`` row."""
+    index = np.ascontiguousarray(index)
+    dtype = {np.dtype(np.uint8): "u1", np.dtype(np.uint16): "u2"}.get(index.dtype)
+    if dtype is None:
+        raise InputError(f"a layer-index map must be uint8 or uint16, not {index.dtype}")
+    reps = np.ascontiguousarray(representatives, np.float32)
+    size = int(ctx.info["GL_MAX_TEXTURE_SIZE"])
+    if not 1 <= reps.size <= size:
+        raise InputError(f"a layer table of {reps.size} layers does not fit one texture row "
+                         f"(1 to {size}); use fewer layers or exact depth")
+    h, w = index.shape
+    tex = ctx.texture((w, h), 1, index.tobytes(), dtype=dtype)
+    tex.filter = (ctx.NEAREST, ctx.NEAREST)
+    table = ctx.texture((reps.size, 1), 1, reps.tobytes(), dtype="f4")
+    table.filter = (ctx.NEAREST, ctx.NEAREST)
+    return DepthTextures("layers", tex, table, index.nbytes + reps.nbytes)
