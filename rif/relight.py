@@ -137,16 +137,37 @@ def plane_query(points: np.ndarray, light: Light) -> tuple[np.ndarray, np.ndarra
     (``L_z < A_z``; always for directional lights, whose ``w_z < 0``).
     """
     az = points[..., 2]
+    # A grazing query may overflow to inf: it is far outside the grid, where the
+    # policy (zero, or clamped_gain) decides, so the overflow is expected, not an error.
+    with np.errstate(over="ignore", invalid="ignore"):
+        if isinstance(light, DirectionalLight):
+            w = np.asarray(light.direction)
+            t = -az / w[2]  # = |A q*| since w is a unit vector
+            return points[..., :2] + t[..., None] * w[:2], t * t, np.ones(az.shape, bool)
+        lpos = np.asarray(light.position)
+        gap = az - lpos[2]
+        lit = gap > 0
+        t = np.divide(az, gap, out=np.zeros_like(az), where=lit)  # |A q*| / |A L|
+        qr = points[..., :2] + t[..., None] * (lpos[:2] - points[..., :2])
+        return qr, t * t, lit
+
+
+def clamped_gain(grid: LightGrid, points: np.ndarray, light: Light, qr: np.ndarray) -> np.ndarray:
+    """The gain of a light whose query ``q*`` is clamped to the grid, float64 ``(H, W)``.
+
+    The edge sample at ``q_c`` carries the falloff ``1/|A q_c|^2``, so the gain is
+    ``|A q_c|^2 / |A L|^2`` (point) or ``|A q_c|^2`` (directional): equal to
+    :func:`plane_query`'s inside the grid, and bounded where ``t`` itself would blow
+    up (a light between the plane and the surface, a grazing directional light).
+    """
+    (qa, qb), (ra, rb) = grid.q_range, grid.r_range
+    qc = np.stack([np.clip(np.nan_to_num(qr[..., 0]), qa, qb),
+                   np.clip(np.nan_to_num(qr[..., 1]), ra, rb)], axis=-1)
+    aq2 = np.sum((qc - points[..., :2]) ** 2, axis=-1) + points[..., 2] ** 2
     if isinstance(light, DirectionalLight):
-        w = np.asarray(light.direction)
-        t = -az / w[2]  # = |A q*| since w is a unit vector
-        return points[..., :2] + t[..., None] * w[:2], t * t, np.ones(az.shape, bool)
-    lpos = np.asarray(light.position)
-    gap = az - lpos[2]
-    lit = gap > 0
-    t = np.divide(az, gap, out=np.zeros_like(az), where=lit)  # |A q*| / |A L|
-    qr = points[..., :2] + t[..., None] * (lpos[:2] - points[..., :2])
-    return qr, t * t, lit
+        return aq2
+    al2 = np.sum((np.asarray(light.position) - points) ** 2, axis=-1)
+    return np.divide(aq2, al2, out=np.zeros_like(aq2), where=al2 > 0)
 
 
 def gather_bilinear(field: Field, qr: np.ndarray, policy: str, dtype: np.dtype):
@@ -233,6 +254,9 @@ def _relight(field: Field, lights: Sequence[Light], policy: str, dtype, surface)
         for light in off_plane:
             qr, factor, lit = plane_query(points, light)
             values, inside = gather_bilinear(field, qr, policy, dtype)
+            # Outside the grid the query's own gain means nothing (and may be inf).
+            outside_gain = clamped_gain(field.grid, points, light, qr) if policy == "clamp" else 0.0
+            factor = np.where(inside, factor, outside_gain)
             usable = valid & lit
             scale = np.where(usable, factor, 0.0)[..., None] * intensity_for_channels(light, c)
             image += values * scale.astype(dtype)

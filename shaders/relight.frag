@@ -13,8 +13,8 @@
 // it): coverage is "count == 0".
 
 #include "include/lights_onplane.glsl"
-#include "include/offplane.glsl"
 #include "include/bilinear_weights.glsl"
+#include "include/offplane.glsl"
 #include "include/qr_fetch.glsl"
 #include "include/mask.glsl"
 
@@ -30,7 +30,8 @@ void main() {
     for (int l = 0; l < u_light_count; ++l) {
         vec2 qr;
         float gain;
-        if (!light_query_onplane(l, qr, gain)) {
+        bool offplane = !light_query_onplane(l, qr, gain);
+        if (offplane) {
 #if DEPTH_MODE != 0
             if (!has_point || !light_query_offplane(l, A, qr, gain)) {
                 uncovered += 1.0;
@@ -47,6 +48,10 @@ void main() {
         if (!inside) {
             uncovered += 1.0;
             continue;
+        }
+#elif DEPTH_MODE != 0
+        if (offplane && !inside) {
+            gain = clamped_gain(l, A, qr);
         }
 #endif
         if (chunk_holds(ij0)) {

@@ -134,6 +134,29 @@ def _query(light, A, dA):
     return q, gain, dq, dgain, lit, ambiguous
 
 
+def _clamped_gain(g, light, A, dA, qr, dq, gain, dgain):
+    """Under clamp, outside the grid the gain is ``|A q_c|^2 / |A L|^2`` (or ``|A q_c|^2``)
+    from the clamped point (rif.relight.clamped_gain); clamping is 1-Lipschitz, so q_c's
+    error is at most q*'s, and each squared distance carries 2 |x| |dx| + a few ulps."""
+    (qa, qb), (ra, rb) = g.q_range, g.r_range
+    qc = np.stack([np.clip(np.nan_to_num(qr[..., 0]), qa, qb),
+                   np.clip(np.nan_to_num(qr[..., 1]), ra, rb)], -1)
+    outside = np.any(qc != np.nan_to_num(qr), axis=-1)
+    aq = np.sqrt(np.sum((qc - A[..., :2]) ** 2, -1) + A[..., 2] ** 2)
+    daq = np.linalg.norm(dA, axis=-1) + np.linalg.norm(np.minimum(dq, 1e300), axis=-1)
+    rel = 2 * daq / np.maximum(aq, 1e-300) + 8 * EPS32
+    # A light touching the surface has a (physically) unbounded gain: inf is its bound.
+    with np.errstate(over="ignore"):
+        if isinstance(light, DirectionalLight):
+            cg = aq * aq
+        else:
+            al = np.linalg.norm(np.asarray(light.position) - A, axis=-1)
+            cg = (aq / np.maximum(al, 1e-300)) ** 2
+            dal = np.linalg.norm(dA, axis=-1) + EPS32 * np.abs(light.position).max()
+            rel = rel + 2 * dal / np.maximum(al, 1e-300)
+        return np.where(outside, cg, gain), np.where(outside, cg * rel, dgain)
+
+
 def _onplane_error(field, q, r, d_q, d_r, top, spread, variant, precision, renderer):
     """The on-plane bound at a query (q, r): grid coordinate error (in cells), and the
     storage / filter / arithmetic error."""
@@ -192,6 +215,8 @@ def gl_bound(field: rif.Field, lights, depth, variant: str, precision: str, rend
             q, r = qr[..., 0], qr[..., 1]
             ambiguous |= valid & amb
             usable = valid & lit
+            if policy == "clamp":
+                gain, dgain = _clamped_gain(g, light, A, dA, qr, dq, gain, dgain)
         fq, fr, err = _onplane_error(field, q, r, d_q, d_r, top, spread, variant, precision,
                                      renderer)
         fq = fq + dq[..., 0] / g.dq

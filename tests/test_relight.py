@@ -189,3 +189,33 @@ def test_light_touching_the_surface_stays_finite():
         assert np.all(np.isfinite(out.image))
     with pytest.raises(LightError, match="need depth"):
         relight(random_field(rng), [rif.DirectionalLight((0, 0, -1))])
+
+
+def _corner_distance2(field, points):
+    """Largest squared distance from each surface point to a grid corner: bounds |A q_c|^2."""
+    (qa, qb), (ra, rb) = field.grid.q_range, field.grid.r_range
+    corners = np.array([[q, r, 0.0] for q in (qa, qb) for r in (ra, rb)])
+    return np.max(np.sum((points[..., None, :] - corners) ** 2, axis=-1), axis=-1)
+
+
+def test_clamped_queries_take_their_gain_from_the_clamped_point():
+    """Under clamp a q* far outside the grid reads the edge sample with gain
+    |A q_c|^2 / |A L|^2 (or |A q_c|^2): bounded, where t^2 itself blows up."""
+    from rif.relight import surface_points
+
+    rng = fresh_rng("clamp-gain")
+    field = _offplane_field(rng)
+    points, valid = surface_points(field)
+    top = field.samples.max() * _corner_distance2(field, points)
+    grazing = rif.DirectionalLight((1.0, 0.3, -1e-200))
+    out = relight(field, [grazing], dtype=np.float64)
+    assert np.all(np.isfinite(out.image)) and out.coverage[valid].all()
+    assert np.all(out.image[valid].max(axis=-1) <= top[valid] * (1 + 1e-12))
+    near = PointLight((0.2, -0.1, float(points[..., 2][valid].min()) - 1e-3))
+    out = relight(field, [near], dtype=np.float64)
+    al2 = np.sum((np.array(near.position) - points) ** 2, axis=-1)
+    bound = field.samples.max() * _corner_distance2(field, points) / al2
+    assert np.all(out.image[valid].max(axis=-1) <= bound[valid] * (1 + 1e-12))
+    assert np.max(out.image) < 1e3 * field.samples.max()  # t^2 alone reaches ~1e6 here
+    zero = relight(field, [grazing], dtype=np.float64, policy="zero")
+    assert not zero.image.any() and not zero.coverage.any()

@@ -89,3 +89,18 @@ bool light_query_offplane(int l, vec3 A, out vec2 qr, out float gain) {
     gain = t * t;
     return true;
 }
+
+// Under the clamp policy a q* outside the grid reads the edge sample at q_c; its value
+// carries the falloff 1/|A q_c|^2, so the gain is taken from q_c, not q*: exact inside
+// the grid (q_c = q*) and bounded outside (rif.relight.clamped_gain).
+float clamped_gain(int l, vec3 A, vec2 qr) {
+    vec2 last = u_grid_origin + u_grid_spacing * vec2(u_grid_size - 1);
+    vec2 qc = clamp(qr, u_grid_origin, last);
+    vec3 aq = vec3(qc - A.xy, -A.z);
+    vec4 p = u_light_position[l];
+    if (p.w == 0.0) {
+        return dot(aq, aq);
+    }
+    vec3 al = p.xyz - A;
+    return dot(aq, aq) / dot(al, al);
+}
