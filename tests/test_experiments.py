@@ -59,7 +59,8 @@ def test_centred_grid_has_the_exact_spacing():
         g = ex.centred_grid((a, a + w), (a, a + w / 2), step)
         assert g.dq == step and g.dr == step
         for lo, hi, (g0, g1), n in ((a, a + w, g.q_range, g.nq), (a, a + w / 2, g.r_range, g.nr)):
-            assert lo - 1e-12 <= g0 and g1 <= hi + 1e-12
+            if hi - lo >= step:  # else two samples (the least a grid holds) overhang it
+                assert lo - 1e-12 <= g0 and g1 <= hi + 1e-12
             assert math.isclose(g0 - lo, hi - g1, abs_tol=1e-12)  # centred
             assert n == 2 or (n * step > hi - lo - 1e-9)  # one more would not fit
 

@@ -17,6 +17,7 @@
 // DEPTH_MODE 2: exact depth: u_depth (R32F) holds a itself, 0 where there is none.
 
 #include "include/lights.glsl"
+#include "include/bilinear_weights.glsl"  // the grid, for clamped_gain
 
 #define DEPTH_MODE 0
 
