@@ -20,7 +20,7 @@ test: $(STAMP)
 	$(PY) -m pytest -q
 
 report: $(STAMP)
-	$(VENV)/bin/rif bench report --out docs/report
+	$(VENV)/bin/rif bench report --out docs/report --readme README.md
 
 screenshots: $(STAMP)
 	$(PY) -m app.viewer.screenshots --out docs/img

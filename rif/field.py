@@ -208,6 +208,9 @@ class Field:
             )
         if c not in CHANNELS_BY_COUNT:
             raise FieldError(f"field samples must have 1 or 3 channels, not {c}")
+        if not np.isfinite(s).all():  # one pass; NaN would leak into every relit pixel it touches
+            bad = int(np.count_nonzero(~np.isfinite(s)))
+            raise FieldError(f"field samples hold {bad} NaN/Inf values; replace them before relighting")
         if not (math.isfinite(self.i_max) and self.i_max > 0):
             raise FieldError(f"field i_max must be finite and > 0, not {self.i_max}")
         for name in ("depth", "mask"):

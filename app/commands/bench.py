@@ -3,7 +3,9 @@ floor measured in the same run (DESIGN §6).
 
 Sub-commands live in ``BENCHES`` (name -> register function); each adds its own
 parser with ``set_defaults(func=...)``. ``rif bench gpu`` times the GL relighter
-against the NumPy reference and the machine's memory-bandwidth floor.
+against the NumPy reference and the machine's memory-bandwidth floor; ``rif bench
+report`` measures error against run time for every configuration (``rif.report``) and
+writes ``report.md``, ``report.json`` and the plots.
 """
 
 from __future__ import annotations
@@ -275,4 +277,10 @@ def _register_viewer(benches: argparse._SubParsersAction) -> None:
     add_parser(benches)
 
 
-BENCHES = {"gpu": _register_gpu, "viewer": _register_viewer}
+def _register_report(benches: argparse._SubParsersAction) -> None:
+    from app.commands.bench_report import add_parser  # rif bench report (rif.report)
+
+    add_parser(benches)
+
+
+BENCHES = {"gpu": _register_gpu, "viewer": _register_viewer, "report": _register_report}
