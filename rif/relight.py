@@ -90,22 +90,28 @@ BLOCK_VALUES = 16384
 def weighted_sum(samples: np.ndarray, weights: np.ndarray, out: np.ndarray) -> None:
     """``out += sum_{j,i} weights[j, i] * samples[j, i]`` over the touched samples only.
 
-    ``samples`` ``(nr, nq, H, W, C)``, ``weights`` ``(nr, nq, C)``, ``out`` ``(H, W, C)``.
+    ``samples`` ``(nr, nq, H, W, C)``, ``weights`` ``(nr, nq, C)``, ``out`` ``(H, W, C)``
+    contiguous. Works on the flat ``H*W*C`` values: a channel-independent weight is a
+    scalar, an RGB one a pattern tiled once per block length (both keep the inner loop
+    a contiguous multiply, several times faster than broadcasting over C = 3).
     """
     touched = list(zip(*np.nonzero(np.any(weights != 0, axis=-1)), strict=True))
     if not touched:
         return
-    h, w, c = out.shape
-    flat_out = out.reshape(-1, c)
-    rows = [samples[j, i].reshape(-1, c) for j, i in touched]
-    ws = [weights[j, i].astype(out.dtype) for j, i in touched]
-    step = max(1, BLOCK_VALUES // c)
-    term = np.empty((step, c), out.dtype)
-    for a in range(0, h * w, step):
-        b = min(a + step, h * w)
-        o, t = flat_out[a:b], term[: b - a]
-        for row, wt in zip(rows, ws, strict=True):
-            np.multiply(row[a:b], wt, out=t, casting="unsafe")
+    c = out.shape[-1]
+    flat_out = out.reshape(-1)
+    step = max(1, BLOCK_VALUES // c) * c
+    terms = []
+    for j, i in touched:
+        wt = weights[j, i].astype(out.dtype)
+        pattern = wt[0] if np.all(wt == wt[0]) else np.tile(wt, step // c)
+        terms.append((samples[j, i].reshape(-1), pattern))
+    buffer = np.empty(step, out.dtype)
+    for a in range(0, flat_out.size, step):
+        b = min(a + step, flat_out.size)
+        o, t = flat_out[a:b], buffer[: b - a]
+        for row, wt in terms:
+            np.multiply(row[a:b], wt if np.ndim(wt) == 0 else wt[: b - a], out=t, casting="unsafe")
             o += t
 
 
