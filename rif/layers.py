@@ -49,6 +49,7 @@ from .depth import LayerTable
 from .errors import InputError
 from .field import Camera, Field
 from .offplane import DepthLayerError, depth_layers
+from .relight import depth_along_rays
 
 DEFAULT_TOLERANCE = 16.0  # greylevels: the paper's n_e (Sec. 6)
 DEFAULT_BRDF = "lambert"  # rho = 1/pi, the largest energy-conserving Lambertian albedo
@@ -155,18 +156,10 @@ def pixel_geometry(field: Field, depth: np.ndarray | None = None):
     """``(a, z, cos_phi, valid)`` of every pixel: depth along the ray, depth from the qr
     plane, ``V_z``, all float64 ``(H, W)``, and which pixels have a usable depth (finite,
     ``> 0``, covered) — exactly ``rif.relight.surface_points``' rule."""
-    depth = field.depth if depth is None else depth
-    if depth is None:
-        raise LayerModeError("off-plane and directional lights need depth: the field has no Z "
-                             "channel; give a depth map (--depth) or recover one with `rif depth`")
-    a = np.asarray(depth, np.float64)
-    if a.shape != field.shape[:2]:
-        raise LayerModeError(f"depth map must have shape {field.shape[:2]}, not {a.shape}")
-    valid = np.isfinite(a) & (a > 0)
-    if field.mask is not None:
-        valid &= field.mask
+    a, valid = depth_along_rays(field, depth)
     cos_phi = field.camera.rays()[..., 2]
-    z = field.camera.C[2] + np.where(valid, a, 0.0) * cos_phi
+    z = field.camera.C[2] + a * cos_phi
+    a = np.asarray(field.depth if depth is None else depth, np.float64)
     return a, z, cos_phi, valid
 
 

@@ -115,9 +115,10 @@ def weighted_sum(samples: np.ndarray, weights: np.ndarray, out: np.ndarray) -> N
             o += t
 
 
-def surface_points(field: Field, depth: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """World points ``A = C + a * V_hat`` of every pixel, float64 ``(H, W, 3)``, and
-    which pixels have one (finite depth > 0 and covered), bool ``(H, W)``."""
+def depth_along_rays(field: Field, depth: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The depth off-plane relighting uses, float64 ``(H, W)`` (0 where unusable), and
+    which pixels have one: finite, ``> 0`` and covered, bool ``(H, W)``. ``depth``
+    defaults to the field's ``Z`` channel."""
     depth = field.depth if depth is None else depth
     if depth is None:
         raise LightError(
@@ -130,7 +131,13 @@ def surface_points(field: Field, depth: np.ndarray | None = None) -> tuple[np.nd
     valid = np.isfinite(depth) & (depth > 0)
     if field.mask is not None:
         valid &= field.mask
-    a = np.where(valid, depth, 0.0)
+    return np.where(valid, depth, 0.0), valid
+
+
+def surface_points(field: Field, depth: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """World points ``A = C + a * V_hat`` of every pixel, float64 ``(H, W, 3)``, and
+    which pixels have one (:func:`depth_along_rays`)."""
+    a, valid = depth_along_rays(field, depth)
     return field.camera.C + a[..., None] * field.camera.rays(), valid
 
 

@@ -39,6 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from .io.atomic import atomic_path
+from .io.jsonable import plain
 
 KIND_ORDER = ("on-plane", "off-plane", "directional")
 SPACING_COLOURS = {"0.5x": "#1b9e77", "1x": "#d95f02", "2x": "#7570b3", "paper": "#e7298a"}
@@ -357,12 +358,6 @@ def plot_histograms(path: Path, rows: list[dict], edges: list[float], tolerance:
 # ----------------------------------------------------------------------------- writing
 
 
-def _plain(value):
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
 
 
 def finish(report: dict) -> dict:
@@ -398,7 +393,7 @@ def write_report(report: dict, out: str | os.PathLike, readme: str | None = None
         written.append(p)
     p = out / "report.json"
     with atomic_path(p) as tmp:
-        Path(tmp).write_text(json.dumps(report, default=_plain, separators=(",", ":")),
+        Path(tmp).write_text(json.dumps(report, default=plain, separators=(",", ":")),
                              encoding="utf-8")
     written.append(p)
     p = out / "report.md"

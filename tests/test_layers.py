@@ -116,7 +116,7 @@ def test_exact_mode_is_the_float_depth_itself():
     other = field.depth * 1.5
     np.testing.assert_array_equal(layer_depth(field, "exact", depth=other), other)
     no_depth = random_field(rng, nq=2, nr=2, w=6, h=5, c=1)
-    with pytest.raises(LayerModeError, match="need depth"):
+    with pytest.raises(rif.errors.InputError, match="need depth"):
         layer_depth(no_depth, "auto")
 
 

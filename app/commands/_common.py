@@ -6,8 +6,8 @@ import argparse
 import json
 import sys
 
-import numpy as np
 
+from rif.io.jsonable import plain
 from rif.lights import parse_directional, parse_light
 
 
@@ -38,18 +38,12 @@ def lights_from(args: argparse.Namespace) -> list:
     return lights
 
 
-def _plain(value):
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
 
 
 def emit(args: argparse.Namespace, figures: dict, text: str) -> None:
     """Print ``figures`` as one JSON object with --json, else the human text."""
     if getattr(args, "json", False):
-        json.dump(figures, sys.stdout, default=_plain, allow_nan=False)
+        json.dump(figures, sys.stdout, default=plain, allow_nan=False)
         sys.stdout.write("\n")
     else:
         print(text)

@@ -46,7 +46,7 @@ from ..errors import InputError
 from ..field import Field, LightGrid
 from ..scene import GBuffer, Scene, gbuffer, load_scene
 from ..truth import Surface, field_meta, surface, synthesize
-from .programs import get_program
+from .programs import get_program, set_uniform
 
 if TYPE_CHECKING:
     import moderngl
@@ -266,7 +266,7 @@ class GLCapture:
             tex.use(unit)
             if name in prog:
                 prog[name].value = unit
-        _set(prog, "u_height", self.height)
+        set_uniform(prog, "u_height", self.height)
         for name, values in (("u_material_model", u.model), ("u_material_param", u.param),
                              ("u_material_color", u.color), ("u_lafortune_lobe", u.lobe),
                              ("u_lafortune_norm", u.norm)):
@@ -316,8 +316,8 @@ class GLCapture:
             self._set_uniforms(lights)
             for start in range(0, n, per):
                 count = min(per, n - start)
-                _set(self.program, "u_batch", start // per)
-                _set(self.program, "u_batch_lights", count)
+                set_uniform(self.program, "u_batch", start // per)
+                set_uniform(self.program, "u_batch_lights", count)
                 viewport = (0, 0, w, count * h)
                 self.fbo.viewport = viewport
                 self._vao.render(self.ctx.TRIANGLE_STRIP, vertices=4, instances=count)
@@ -351,10 +351,6 @@ class GLCapture:
     def __exit__(self, *exc) -> None:
         self.release()
 
-
-def _set(prog, name: str, value) -> None:
-    if name in prog:
-        prog[name].value = value
 
 
 def _progress(total: int, enabled: bool):

@@ -222,3 +222,9 @@ def _readable(log: str, vs: ShaderSource, fs: ShaderSource, defines: Mapping) ->
 def _where(files: tuple[str, ...], line: int) -> str:
     number, line = divmod(line, LINE_BLOCK)
     return f"{files[number] if number < len(files) else f'source {number}'}:{line}"
+
+
+def set_uniform(prog, name: str, value) -> None:
+    """Set a uniform the compiler kept (one a variant does not read is optimised out)."""
+    if name in prog:
+        prog[name].value = value

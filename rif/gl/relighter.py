@@ -26,7 +26,7 @@ from ..field import Field
 from ..layers import LayeredDepth, pixel_geometry
 from ..lights import DirectionalLight, Light, LightError, PointLight, intensity_for_channels
 from ..relight import POLICIES, Relit
-from .programs import get_program
+from .programs import get_program, set_uniform
 from .textures import (
     PRECISIONS, DepthTextures, upload_exact_depth, upload_field, upload_layered_depth,
 )
@@ -164,12 +164,12 @@ class GLRelighter:
         # Programs are shared by every relighter on the context: set this field's
         # uniforms on every draw, not once.
         grid = self.field.grid
-        _set(prog, "u_grid_origin", (grid.q0, grid.r0))
-        _set(prog, "u_grid_spacing", (grid.dq, grid.dr))
-        _set(prog, "u_grid_size", (grid.nq, grid.nr))
-        _set(prog, "u_storage_scale", self.storage_scale)
-        _set(prog, "u_field", 0)
-        _set(prog, "u_mask", 1)
+        set_uniform(prog, "u_grid_origin", (grid.q0, grid.r0))
+        set_uniform(prog, "u_grid_spacing", (grid.dq, grid.dr))
+        set_uniform(prog, "u_grid_size", (grid.nq, grid.nr))
+        set_uniform(prog, "u_storage_scale", self.storage_scale)
+        set_uniform(prog, "u_field", 0)
+        set_uniform(prog, "u_mask", 1)
         if depth_mode != "none":
             self._set_depth_uniforms(prog)
         return prog, self._vaos[prog]
@@ -179,16 +179,16 @@ class GLRelighter:
         rays = cam.R @ np.linalg.inv(cam.K)  # pixel (u, v, 1) -> world ray, as Camera.rays
         if "u_ray_matrix" in prog:
             prog["u_ray_matrix"].write(np.ascontiguousarray(rays.T, np.float32).tobytes())
-        _set(prog, "u_camera_centre", tuple(float(x) for x in cam.C))
-        _set(prog, "u_depth", 2)
-        _set(prog, "u_depth_layer", 2)
-        _set(prog, "u_layer_rep", 3)
+        set_uniform(prog, "u_camera_centre", tuple(float(x) for x in cam.C))
+        set_uniform(prog, "u_depth", 2)
+        set_uniform(prog, "u_depth_layer", 2)
+        set_uniform(prog, "u_layer_rep", 3)
         source = self._depth_of
         if isinstance(source, LayeredDepth):
-            _set(prog, "u_no_layer", source.no_layer)
+            set_uniform(prog, "u_no_layer", source.no_layer)
             t = source.table
             kappa = (t.eps_tilde, 3.0 * t.b0, t.b1) if t.space == "radiometric" else (0.0,) * 3
-            _set(prog, "u_layer_kappa", kappa)
+            set_uniform(prog, "u_layer_kappa", kappa)
 
     def _ensure_depth(self, depth) -> DepthTextures:
         """The uploaded depth of ``depth`` (or the relighter's, or the field's own),
@@ -284,7 +284,7 @@ class GLRelighter:
             previous.use()  # leave a window's framebuffer bound as it was
 
     def _write_lights(self, prog, position: np.ndarray, intensity: np.ndarray) -> None:
-        _set(prog, "u_light_count", len(position))
+        set_uniform(prog, "u_light_count", len(position))
         if "u_light_position" not in prog:  # a program that reads no light
             return
         size = prog["u_light_position"].array_length
@@ -298,12 +298,12 @@ class GLRelighter:
     def _bind_chunk(self, prog, chunk) -> None:
         p = chunk.plan
         chunk.texture.use(0)
-        _set(prog, "u_tile_origin", (p.x0, p.y0))
-        _set(prog, "u_tile_inv_size", (1.0 / p.width, 1.0 / p.height))
-        _set(prog, "u_chunk_first", (p.i0, p.j0))
-        _set(prog, "u_chunk_last", p.last_cell)
-        _set(prog, "u_chunk_nq", p.nq)
-        _set(prog, "u_chunk_inv_depth", 1.0 / p.depth)
+        set_uniform(prog, "u_tile_origin", (p.x0, p.y0))
+        set_uniform(prog, "u_tile_inv_size", (1.0 / p.width, 1.0 / p.height))
+        set_uniform(prog, "u_chunk_first", (p.i0, p.j0))
+        set_uniform(prog, "u_chunk_last", p.last_cell)
+        set_uniform(prog, "u_chunk_nq", p.nq)
+        set_uniform(prog, "u_chunk_inv_depth", 1.0 / p.depth)
 
     # -- results ---------------------------------------------------------------------
 
@@ -353,8 +353,3 @@ class GLRelighter:
     def __exit__(self, *exc) -> None:
         self.release()
 
-
-def _set(prog, name: str, value) -> None:
-    """Set a uniform the compiler kept (one a variant does not read is optimised out)."""
-    if name in prog:
-        prog[name].value = value
