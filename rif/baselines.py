@@ -172,7 +172,7 @@ def _check_model(model: str) -> None:
         raise BaselineError(f"baseline model must be one of {MODELS}, not {model!r}")
 
 
-def point_geometry(lights: np.ndarray, points: np.ndarray):
+def local_light_vectors(lights: np.ndarray, points: np.ndarray):
     """Local directions, squared distances and usability of point lights seen from points.
 
     ``lights`` float ``(L, 3)`` world; ``points`` ``(..., 3)`` world. Returns
@@ -192,7 +192,7 @@ def _design(model: str, lights: np.ndarray, points: np.ndarray):
     ``(n, L, K)`` (or ``(L, K)``) with rows zeroed where the light is unusable, and
     ``d^2`` ``(n, L)`` (or ``(L,)``), 0 there too.
     """
-    local, d2, use = point_geometry(lights, points)
+    local, d2, use = local_light_vectors(lights, points)
     return basis(model, local) * use[..., None], np.where(use, d2, 0.0)
 
 
@@ -292,7 +292,7 @@ class BaselineFit:
         if not isinstance(light, PointLight):
             raise BaselineError(f"baselines evaluate PointLight or DirectionalLight, not {light!r}")
         origin = self.points if self.points is not None else self.centre
-        local, d2, use = point_geometry(np.asarray([light.position]), origin)
+        local, d2, use = local_light_vectors(np.asarray([light.position]), origin)
         scale = np.divide(1.0, d2[..., 0], out=np.zeros(d2.shape[:-1]), where=use[..., 0])
         return self.basis(local[..., 0, :]), scale
 

@@ -31,24 +31,33 @@ def pattern_search(f: Callable, x: np.ndarray, step: float, rng: np.random.Gener
             tol: float = 1e-8, max_iter: int = 600) -> tuple[np.ndarray, np.ndarray]:
     """Vectorised pattern search from each row of ``x``: try +-step along a fresh random
     orthonormal basis, move to the best improvement and double the step, else halve it."""
+    return _pattern_search(f, x, list(range(x.shape[1])), step, rng, tol, max_iter, 0.25)
+
+
+def _pattern_search(f: Callable, x: np.ndarray, cols: list[int], step: float,
+                    rng: np.random.Generator, tol: float, max_iter: int,
+                    max_step: float) -> tuple[np.ndarray, np.ndarray]:
+    """The pattern search over columns ``cols`` of every row (the others fixed); the step
+    doubles up to ``max_step``. Returns the rows and their values."""
     x = x.copy()
     fx = f(x)
-    k, dim = x.shape
-    st = np.full(k, float(step))
+    dim = len(cols)
+    st = np.full(x.shape[0], float(step))
     for _ in range(max_iter):
         act = np.flatnonzero(st >= tol)
         if act.size == 0:
             break
         q = np.linalg.qr(rng.normal(size=(dim, dim)))[0]
         dirs = np.concatenate([q, -q])
-        trial = x[act, None, :] + st[act, None, None] * dirs[None]
-        ft = f(trial.reshape(-1, dim)).reshape(act.size, 2 * dim)
+        trial = np.repeat(x[act, None, :], 2 * dim, axis=1)
+        trial[:, :, cols] += st[act, None, None] * dirs[None]
+        ft = f(trial.reshape(-1, x.shape[1])).reshape(act.size, 2 * dim)
         j = ft.argmax(axis=1)
         fb = ft[np.arange(act.size), j]
         up = fb > fx[act]
         x[act[up]] = trial[up, j[up]]
         fx[act[up]] = fb[up]
-        st[act] = np.where(up, np.minimum(2 * st[act], 0.25), 0.5 * st[act])
+        st[act] = np.where(up, np.minimum(2 * st[act], max_step), 0.5 * st[act])
     return x, fx
 
 
@@ -158,23 +167,4 @@ class Counter:
 def pattern_search_rows(g: Callable, x: np.ndarray, cols: list[int], rng: np.random.Generator,
                  step: float = 0.3, tol: float = 1e-5, iters: int = 200) -> np.ndarray:
     """Pattern search of ``g`` over columns ``cols`` of every row of ``x`` (others fixed)."""
-    x = x.copy()
-    gx = g(x)
-    n, dim = x.shape[0], len(cols)
-    st = np.full(n, step)
-    for _ in range(iters):
-        act = np.flatnonzero(st >= tol)
-        if act.size == 0:
-            break
-        q = np.linalg.qr(rng.normal(size=(dim, dim)))[0]
-        dirs = np.concatenate([q, -q])
-        t = np.repeat(x[act, None, :], 2 * dim, axis=1)
-        t[:, :, cols] += st[act, None, None] * dirs[None]
-        gt = g(t.reshape(-1, x.shape[1])).reshape(act.size, 2 * dim)
-        j = gt.argmax(axis=1)
-        gb = gt[np.arange(act.size), j]
-        up = gb > gx[act]
-        x[act[up]] = t[up, j[up]]
-        gx[act[up]] = gb[up]
-        st[act] = np.where(up, np.minimum(2 * st[act], 0.5), 0.5 * st[act])
-    return x[:, cols]
+    return _pattern_search(g, x, list(cols), step, rng, tol, iters, 0.5)[0][:, cols]

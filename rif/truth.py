@@ -144,13 +144,15 @@ def visibility(scene: Scene, surf: Surface, l: np.ndarray, dist: np.ndarray) -> 
     return out
 
 
-def exposure(scene: Scene, gbuf: GBuffer, lights: Iterable[Light]) -> np.ndarray:
+def exposure(scene: Scene, gbuf: GBuffer, lights: Iterable[Light],
+             surf: Surface | None = None) -> np.ndarray:
     """The scene's exposure under ``lights``, float64 ``(H, W, C)`` (0 where nothing).
 
     Point lights anywhere (on or off the qr plane; one beyond the surface is just
-    clamped by ``N·L``) and directional lights, scalar or RGB intensities.
+    clamped by ``N·L``) and directional lights, scalar or RGB intensities. ``surf``:
+    ``surface(scene, gbuf)``, for callers that relight the same scene many times.
     """
-    surf = surface(scene, gbuf)
+    surf = surface(scene, gbuf) if surf is None else surf
     c = scene.channels
     acc = np.zeros((surf.count, c))
     for light in lights:

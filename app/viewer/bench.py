@@ -16,8 +16,6 @@ from __future__ import annotations
 
 import contextlib
 import os
-import statistics
-import time
 from collections.abc import Iterator
 
 LIGHT_COUNTS = (1, 8)
@@ -42,15 +40,10 @@ def _display() -> Iterator[str]:
 
 
 def _median_interval(tick, frames: int, warmup: int) -> float:
-    """Median seconds between frame starts over ``frames`` ticks after ``warmup``."""
-    for _ in range(warmup):
-        tick()
-    times = []
-    for _ in range(frames):
-        t = time.perf_counter()
-        tick()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times)
+    """Median seconds per ``tick`` over ``frames`` after ``warmup`` (the GPU bench's timer)."""
+    from app.commands.bench import _median_ms
+
+    return _median_ms(tick, frames, warmup) / 1e3
 
 
 def _case(viewer, lights: list, frames: int, warmup: int, moving: str = "all") -> dict:

@@ -45,6 +45,7 @@ class Reference:
         self.scene, self.field = scene, field
         self.gbuf = gbuffer(scene)
         self._key: tuple | None = None
+        self._surface = None  # rif.truth.Surface of the G-buffer, made on first use
         self._truth = np.zeros((h, w, c))
         self.bound: dict | None = None
         self.bound_note = "computing the sampling bound..."
@@ -55,11 +56,14 @@ class Reference:
         """The float64 truth ``(H, W, C)`` under ``lights``; and whether it changed."""
         if key == self._key:
             return self._truth, False
-        from rif.truth import exposure
+        from rif.truth import exposure, surface
 
+        if self._surface is None:  # the G-buffer's lit pixels, once per viewer
+            self._surface = surface(self.scene, self.gbuf)
         h, w, c = self.field.shape
         lights = list(lights)
-        self._truth = exposure(self.scene, self.gbuf, lights) if lights else np.zeros((h, w, c))
+        self._truth = (exposure(self.scene, self.gbuf, lights, self._surface) if lights
+                       else np.zeros((h, w, c)))
         self._key = key
         return self._truth, True
 
