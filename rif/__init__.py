@@ -5,9 +5,9 @@ Representation, Sampling and Reconstruction", IJCV 2002. Importing ``rif`` creat
 no GL context and imports no GL, window or GUI library.
 """
 
-from .field import Camera, Field, FieldError, LightGrid
-from .lights import DirectionalLight, PointLight, parse_directional, parse_light
-from .relight import NumpyRelighter, Relit, relight
+from rif.core.field import Camera, Field, FieldError, LightGrid
+from rif.core.lights import DirectionalLight, PointLight, parse_directional, parse_light
+from rif.core.relight import NumpyRelighter, Relit, relight
 
 __version__ = "0.1.0"
 

@@ -4,7 +4,7 @@ install) they are the top-level ``shaders/`` and ``assets/`` folders."""
 
 from __future__ import annotations
 
-import importlib.resources
+import importlib.util
 from functools import cache
 from pathlib import Path
 
@@ -17,7 +17,14 @@ def resource_dir(name: str) -> Path:
     checkout = Path(__file__).resolve().parent.parent / name
     if checkout.is_dir():
         return checkout
+    # rif.shaders / rif.assets are namespace packages (no __init__.py): their spec's
+    # search locations are real folders, where importlib.resources.files() would give
+    # a MultiplexedPath whose str() is not a path.
     try:
-        return Path(str(importlib.resources.files(f"rif.{name}")))
+        spec = importlib.util.find_spec(f"rif.{name}")
     except ModuleNotFoundError:
-        raise RuntimeError(f"rif's {name}/ folder is missing from this installation") from None
+        spec = None
+    for location in (spec.submodule_search_locations or []) if spec else []:
+        if Path(location).is_dir():
+            return Path(location)
+    raise RuntimeError(f"rif's {name}/ folder is missing from this installation")

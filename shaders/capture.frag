@@ -1,6 +1,6 @@
 #version 330 core
 // GL capture (rif.gl.capture.synthesize_gl): the field's samples rendered from the
-// scene's G-buffer, the twin of rif.truth.synthesize with the BRDFs in GLSL.
+// scene's G-buffer, the twin of rif.scenes.truth.synthesize with the BRDFs in GLSL.
 //
 // One instanced draw renders a batch of lights (capture.vert): the framebuffer is a
 // stack of H x W images, light b of the batch in rows [b H, (b + 1) H), so a read of
@@ -26,7 +26,7 @@ const int MODEL_BLINN = 2;
 const int MODEL_WARD = 3;
 const int MODEL_OREN_NAYAR = 4;
 
-// The G-buffer (rif.truth.surface), RGBA32F (W, H) textures, row y = image row y:
+// The G-buffer (rif.scenes.truth.surface), RGBA32F (W, H) textures, row y = image row y:
 //   u_surface_hi  xyz: position - reference, float32 part   w: material, -1 not shaded
 //   u_surface_lo  xyz: position - reference, remainder      w: V in the local frame, t
 //   u_normal      xyz: unit normal n                         w: V in the local frame, b

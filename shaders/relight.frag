@@ -1,5 +1,5 @@
 #version 330 core
-// Relighting (rif.relight.relight): per pixel, the superposition over the lights of the
+// Relighting (rif.core.relight.relight): per pixel, the superposition over the lights of the
 // bilinear interpolation of the four samples around each light's qr query, times its
 // gain and intensity. On-plane lights query their own (q, r) with gain 1; with
 // DEPTH_MODE != 0 (a scene with off-plane or directional lights) the others query q*

@@ -4,7 +4,7 @@
 //
 // Transfer (rif.io.images.to_display): x = clamp(E * u_gain, 0, 1) with
 // u_gain = 2^exposure / I_max, sRGB-encoded with SRGB 1; the 8-bit framebuffer rounds
-// 255 x. Error (rif.metrics.greylevel_error): e = max over channels |relit - truth| *
+// 255 x. Error (rif.core.metrics.greylevel_error): e = max over channels |relit - truth| *
 // 255 / I_max, coloured against the tolerance (app/viewer/display.py: error_colour).
 
 #define CHANNELS 3

@@ -1,6 +1,6 @@
 """The bound on |GL - NumPy float64| for off-plane, directional and mixed light sets.
 
-The shader does the geometry of ``rif.relight.surface_points`` / ``plane_query`` in
+The shader does the geometry of ``rif.core.relight.surface_points`` / ``plane_query`` in
 float32; NumPy in float64 is the judge. A first-order forward error analysis, per
 pixel and light, with ``u = 2^-24`` (float32 unit roundoff) and every input rounded to
 float32 once (the camera, the lights, the depth):
@@ -48,12 +48,12 @@ import numpy as np
 
 import rif
 from rif.gl.textures import storage_exponent
-from rif.layers import LayeredDepth
-from rif.lights import DirectionalLight, PointLight
-from rif.scene import list_presets, load_scene
-from rif.truth import synthesize
+from rif.core.layers import LayeredDepth
+from rif.core.lights import DirectionalLight, PointLight
+from rif.scenes.scene import list_presets, load_scene
+from rif.scenes.truth import synthesize
 
-from .test_gl_relight import (
+from tests.gl.test_gl_relight import (
     ARITH_ULPS, EPS32, GRID_ULPS, HALF_SUBNORMAL_ROUNDING, HALF_UNIT_ROUNDOFF,
     HW_COORD_ULPS, QUANTISED_WEIGHT, SOFTWARE_RENDERERS,
 )
@@ -136,7 +136,7 @@ def _query(light, A, dA):
 
 def _clamped_gain(g, light, A, dA, qr, dq, gain, dgain):
     """Under clamp, outside the grid the gain is ``|A q_c|^2 / |A L|^2`` (or ``|A q_c|^2``)
-    from the clamped point (rif.relight.clamped_gain); clamping is 1-Lipschitz, so q_c's
+    from the clamped point (rif.core.relight.clamped_gain); clamping is 1-Lipschitz, so q_c's
     error is at most q*'s, and each squared distance carries 2 |x| |dx| + a few ulps."""
     (qa, qb), (ra, rb) = g.q_range, g.r_range
     qc = np.stack([np.clip(np.nan_to_num(qr[..., 0]), qa, qb),

@@ -40,7 +40,7 @@ def test_console_script_help_and_usage_error():
 
 
 def test_import_rif_pulls_no_gl_window_or_gui():
-    code = ("import sys, rif, rif.relight, rif.io.fieldfile, rif.metrics; "
+    code = ("import sys, rif, rif.core.relight, rif.io.fieldfile, rif.core.metrics; "
             "bad = [m for m in ('moderngl', 'glfw', 'imgui_bundle', 'glcontext') if m in sys.modules]; "
             "print(bad); sys.exit(1 if bad else 0)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)

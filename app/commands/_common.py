@@ -8,7 +8,7 @@ import sys
 
 
 from rif.io.jsonable import plain
-from rif.lights import parse_directional, parse_light
+from rif.core.lights import parse_directional, parse_light
 
 
 def add_json(parser: argparse.ArgumentParser) -> None:

@@ -4,27 +4,24 @@ floor measured in the same run (DESIGN §6).
 Sub-commands live in ``BENCHES`` (name -> register function); each adds its own
 parser with ``set_defaults(func=...)``. ``rif bench gpu`` times the GL relighter
 against the NumPy reference and the machine's memory-bandwidth floor; ``rif bench
-report`` measures error against run time for every configuration (``rif.report``) and
+report`` measures error against run time for every configuration (``app.bench.report``) and
 writes ``report.md``, ``report.json`` and the plots.
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import os
-import statistics
-import time
 
 import numpy as np
 
+from app.bench.timing import COPY_BYTES, COPY_REPEATS, copy_bandwidth, median_ms
+from app.bench.workload import bench_field, bench_lights
 from app.commands._common import add_json, emit, progress_enabled
 
 GPU_CASES = [(p, v) for p in ("half", "float") for v in ("hardware", "exact")]
 LIGHT_COUNTS = (1, 4, 16)
 BYTES_PER_SAMPLE = {"half": 2, "float": 4}
-COPY_BYTES = 256 * 2**20  # the bandwidth probe: large against every cache level
-COPY_REPEATS = 7
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -113,59 +110,6 @@ def run_gpu(args: argparse.Namespace) -> int:
     return 0
 
 
-def bench_field(kind: str, size: int, progress: bool):
-    """The benchmark field (``size`` x ``size`` RGB, 16x16 lights) and its name."""
-    import rif
-
-    grid = rif.LightGrid(-2.0, 4.0 / 15, 16, -2.0, 4.0 / 15, 16)
-    if kind == "glossy-blob":
-        try:
-            from rif.scene import load_scene
-            from rif.truth import synthesize
-        except ImportError as exc:
-            kind = f"synthetic (glossy-blob unavailable: {exc})"
-        else:
-            scene = dataclasses.replace(load_scene("glossy-blob").with_resolution(size, size),
-                                        channels=3)
-            return synthesize(scene, grid=grid, progress=progress), "glossy-blob"
-    # Smooth synthetic data: a Gaussian highlight that follows the light over a
-    # textured base, the shape of a glossy field without any scene code.
-    yy, xx = np.mgrid[0:size, 0:size].astype(np.float32) / size
-    base = (0.5 + 0.25 * np.sin(9 * xx)[..., None] * np.cos(7 * yy)[..., None]
-            * np.array([1.0, 0.8, 0.6], np.float32))
-    samples = np.empty((16, 16, size, size, 3), np.float32)
-    for j in range(16):
-        for i in range(16):
-            spot = np.exp(-((xx - i / 15) ** 2 + (yy - j / 15) ** 2) * 20.0)
-            samples[j, i] = base * (0.2 + spot)[..., None]
-    camera = rif.Camera.looking_down_z(size, size, 40.0, -1.0)
-    name = "synthetic" if kind == "synthetic" else kind
-    return rif.Field(samples, grid, camera, i_max=1.0), name
-
-
-def bench_lights(field, n: int) -> list:
-    """``n`` fixed on-plane lights inside the grid, in distinct cells where possible."""
-    from rif.lights import PointLight
-
-    rng = np.random.default_rng(n)  # the same lights every run
-    g = field.grid
-    cells = rng.permutation((g.nq - 1) * (g.nr - 1))[:n]
-    return [PointLight((g.q0 + (k % (g.nq - 1) + rng.uniform(0.1, 0.9)) * g.dq,
-                        g.r0 + (k // (g.nq - 1) + rng.uniform(0.1, 0.9)) * g.dr, 0.0), 1.0 / n)
-            for k in cells]
-
-
-def _median_ms(step, frames: int, warmup: int) -> float:
-    for _ in range(warmup):
-        step()
-    times = []
-    for _ in range(frames):
-        t = time.perf_counter()
-        step()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times) * 1e3
-
-
 def time_gl(field, lights_for: dict, frames: int, warmup: int) -> tuple[list, dict]:
     """GL ms/frame per (precision, variant, light count): render + ctx.finish()."""
     from rif.gl.context import create_context
@@ -180,7 +124,7 @@ def time_gl(field, lights_for: dict, frames: int, warmup: int) -> tuple[list, di
                     def step(gl=gl, lights=lights):
                         gl.render(lights)
                         ctx.finish()
-                    ms = _median_ms(step, frames, warmup)
+                    ms = median_ms(step, frames, warmup)
                     cases.append({"backend": "gl", "variant": variant, "precision": precision,
                                   "lights": n, "ms": ms, "textures": len(gl.chunks)})
         info = {"renderer": ctx.info["GL_RENDERER"], "gl_version": ctx.info["GL_VERSION"]}
@@ -191,25 +135,12 @@ def time_gl(field, lights_for: dict, frames: int, warmup: int) -> tuple[list, di
 
 def time_numpy(field, lights_for: dict, frames: int, warmup: int) -> list:
     """The NumPy reference (float32 arithmetic) for the same lights."""
-    from rif.relight import NumpyRelighter
+    from rif.core.relight import NumpyRelighter
 
     ref = NumpyRelighter(field, dtype=np.float32)
     return [{"backend": "numpy", "variant": "reference", "precision": "float", "lights": n,
-             "ms": _median_ms(lambda lights=lights: ref.relight(lights), frames, warmup)}
+             "ms": median_ms(lambda lights=lights: ref.relight(lights), frames, warmup)}
             for n, lights in lights_for.items()]
-
-
-def copy_bandwidth() -> float:
-    """Bytes per second of a large NumPy copy (read + write counted), median of runs."""
-    src = np.ones(COPY_BYTES // 4, np.float32)
-    dst = np.empty_like(src)
-    np.copyto(dst, src)  # fault the pages in
-    times = []
-    for _ in range(COPY_REPEATS):
-        t = time.perf_counter()
-        np.copyto(dst, src)
-        times.append(time.perf_counter() - t)
-    return 2 * src.nbytes / statistics.median(times)
 
 
 def goals(cases: list) -> dict:
@@ -278,7 +209,7 @@ def _register_viewer(benches: argparse._SubParsersAction) -> None:
 
 
 def _register_report(benches: argparse._SubParsersAction) -> None:
-    from app.commands.bench_report import add_parser  # rif bench report (rif.report)
+    from app.commands.bench_report import add_parser  # rif bench report (app.bench.report)
 
     add_parser(benches)
 

@@ -1,8 +1,8 @@
 """``rif bench report``: error against run time and storage of every configuration.
 
 The parser and the run function of the ``report`` benchmark (``app.commands.bench``
-registers it in ``BENCHES``). The measuring is ``rif.report``; the files are
-``rif.report_files``; timing and the bandwidth floor are ``rif bench gpu``'s helpers.
+registers it in ``BENCHES``). The measuring is ``app.bench.report``; the files are
+``app.bench.report_files``; timing and the bandwidth floor are ``rif bench gpu``'s helpers.
 """
 
 from __future__ import annotations
@@ -54,8 +54,8 @@ def add_parser(benches: argparse._SubParsersAction) -> None:
 def options(args: argparse.Namespace):
     """The ``ReportOptions`` the arguments ask for."""
     from rif.errors import InputError
-    from rif.report import ReportOptions
-    from rif.scene import list_presets
+    from app.bench.report import ReportOptions
+    from rif.scenes.scene import list_presets
 
     scenes = tuple(args.scene) or (("glossy-blob",) if args.quick else tuple(list_presets()))
     known = set(list_presets())
@@ -74,12 +74,12 @@ def options(args: argparse.Namespace):
 
 
 def run(args: argparse.Namespace) -> int:
-    from app.commands.bench import _median_ms, copy_bandwidth
-    from rif.report import run_report
-    from rif.report_files import headline_table, write_report
+    from app.bench.timing import copy_bandwidth, median_ms
+    from app.bench.report import run_report
+    from app.bench.report_files import headline_table, write_report
 
     opts = options(args)
-    figures = run_report(opts, timer=_median_ms, bandwidth=copy_bandwidth,
+    figures = run_report(opts, timer=median_ms, bandwidth=copy_bandwidth,
                          extreme=not args.no_extreme)
     files = write_report(figures, args.out, readme=args.readme)
     lead = "glossy-blob" if "glossy-blob" in figures["scenes"] else opts.scenes[0]

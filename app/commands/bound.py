@@ -69,11 +69,11 @@ def register(subparsers) -> None:
 def _from_scene(args) -> tuple[list, float, float, object]:
     """``([(brdf, scale)], z_min, i_max, views)`` of a scene from its G-buffer."""
     try:
-        from rif import scene as scene_mod
+        from rif.scenes import scene as scene_mod
     except ModuleNotFoundError:
-        raise BoundArgsError("--scene needs rif.scene, which this build lacks; use --brdf SPEC "
+        raise BoundArgsError("--scene needs rif.scenes.scene, which this build lacks; use --brdf SPEC "
                              "--zmin Z") from None
-    from rif.sampling import scene_inputs
+    from rif.theory.sampling import scene_inputs
 
     if args.zmin is not None:
         raise BoundArgsError("--zmin goes with --brdf; with --scene z_min comes from the scene")
@@ -84,8 +84,8 @@ def _from_scene(args) -> tuple[list, float, float, object]:
 
 
 def _inputs(args) -> tuple[list, float, float, object]:
-    from rif.brdf import parse_brdf
-    from rif.sampling import ViewCone
+    from rif.theory.brdf import parse_brdf
+    from rif.theory.sampling import ViewCone
 
     if args.scene is not None:
         return _from_scene(args)
@@ -103,7 +103,7 @@ def _inputs(args) -> tuple[list, float, float, object]:
 
 def run(args) -> int:
     """Compute and print the bounds; 0 on success (a non-converged search warns)."""
-    from rif.sampling import bound
+    from rif.theory.sampling import bound
 
     for name in ("tolerance", "imax"):
         x = getattr(args, name)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from rif.errors import InputError
 from rif.io.images import read_image
-from rif.metrics import DEFAULT_TOLERANCE, compare
+from rif.core.metrics import DEFAULT_TOLERANCE, compare
 
 from ._common import add_json, emit
 

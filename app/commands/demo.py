@@ -15,8 +15,8 @@ import numpy as np
 from rif.errors import InputError
 from rif.io.atomic import atomic_path
 from rif.io.images import write_image
-from rif.lights import PointLight
-from rif.metrics import compare, greylevel_error
+from rif.core.lights import PointLight
+from rif.core.metrics import compare, greylevel_error
 
 from ._common import add_json, emit, progress_enabled
 from .relight import make_relighter
@@ -38,9 +38,9 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from rif import plots
-    from rif.scene import gbuffer, load_scene
-    from rif.truth import exposure, synthesize
+    from app.bench import plots
+    from rif.scenes.scene import gbuffer, load_scene
+    from rif.scenes.truth import exposure, synthesize
 
     if args.lights < 1:
         raise InputError(f"--lights must be >= 1, not {args.lights}")

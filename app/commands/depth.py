@@ -102,7 +102,7 @@ def _reference(field, result) -> dict | None:
 
 
 def run(args) -> int:
-    from rif.depth import DEFAULT_SUBDIVIDE, SHADOW_GREYLEVELS, candidate_depths, recover_depth
+    from rif.recover.depth import DEFAULT_SUBDIVIDE, SHADOW_GREYLEVELS, candidate_depths, recover_depth
     from rif.io.fieldfile import read_field, write_field
     from rif.io.images import write_image
 

@@ -44,7 +44,7 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     """Run the experiment(s), write the figures, print the tables (or JSON)."""
-    from rif import experiments as ex
+    from app.bench import experiments as ex
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():

@@ -24,9 +24,9 @@ import numpy as np
 from rif.errors import InputError
 from rif.io.fieldfile import read_field
 from rif.io.images import DISPLAYS, write_image
-from rif.layers import DEFAULT_TOLERANCE, LayeredDepth, layer_depth, parse_layers
-from rif.lights import DirectionalLight, PointLight
-from rif.relight import POLICIES, NumpyRelighter
+from rif.core.layers import DEFAULT_TOLERANCE, LayeredDepth, layer_depth, parse_layers
+from rif.core.lights import DirectionalLight, PointLight
+from rif.core.relight import POLICIES, NumpyRelighter
 
 from ._common import add_json, add_lights, emit, lights_from
 

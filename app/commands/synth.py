@@ -11,7 +11,7 @@ import re
 import time
 
 from rif.errors import InputError
-from rif.field import LightGrid
+from rif.core.field import LightGrid
 from rif.io.fieldfile import PRECISIONS, write_field
 
 from ._common import add_json, emit, progress_enabled
@@ -32,7 +32,7 @@ def parse_resolution(text: str | None) -> tuple[int, int] | None:
 
 
 def load_with_resolution(name: str, resolution: str | None):
-    from rif.scene import load_scene
+    from rif.scenes.scene import load_scene
 
     scene = load_scene(name)
     size = parse_resolution(resolution)
@@ -60,7 +60,7 @@ def grid_for(scene, spacing: str | None, tolerance: float, gbuf) -> tuple[LightG
     if spacing is None:
         return scene.grid, {"spacing_rule": "scene"}
     if spacing in ("auto", "paper"):
-        from rif.sampling import scene_spacing
+        from rif.theory.sampling import scene_spacing
 
         step, why = scene_spacing(scene, gbuf, tolerance=tolerance,
                                   mode="2d" if spacing == "auto" else "paper")
@@ -77,8 +77,8 @@ def grid_for(scene, spacing: str | None, tolerance: float, gbuf) -> tuple[LightG
 
 
 def run(args) -> int:
-    from rif.scene import gbuffer
-    from rif.truth import synthesize
+    from rif.scenes.scene import gbuffer
+    from rif.scenes.truth import synthesize
 
     scene = load_with_resolution(args.scene, args.resolution)
     gbuf = gbuffer(scene)

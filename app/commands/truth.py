@@ -24,8 +24,8 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from rif.scene import gbuffer
-    from rif.truth import exposure
+    from rif.scenes.scene import gbuffer
+    from rif.scenes.truth import exposure
 
     lights = lights_from(args)
     scene = load_with_resolution(args.scene, args.resolution)

@@ -57,7 +57,7 @@ def _check(args) -> None:
 
 
 def _layers(field):
-    """The depth layers the depth mode shows (paper Eq. 6/7, ``rif.depth.candidate_depths``)
+    """The depth layers the depth mode shows (paper Eq. 6/7, ``rif.recover.depth.candidate_depths``)
     over the field's depth range (its recorded ``z_range``, else that of its depth map);
     None for a field without depth or when no table can be made."""
     import numpy as np
@@ -76,7 +76,7 @@ def _layers(field):
         z = field.camera.C[2] + a[seen] * rays[..., 2][seen]
         zrange = (float(z.min()), float(z.max()))
     try:
-        from rif.depth import candidate_depths
+        from rif.recover.depth import candidate_depths
 
         return candidate_depths(field, "auto", zrange)
     except (ImportError, InputError, ValueError):  # the mode then shows plain depth

@@ -41,9 +41,9 @@ def _display() -> Iterator[str]:
 
 def _median_interval(tick, frames: int, warmup: int) -> float:
     """Median seconds per ``tick`` over ``frames`` after ``warmup`` (the GPU bench's timer)."""
-    from app.commands.bench import _median_ms
+    from app.bench.timing import median_ms
 
-    return _median_ms(tick, frames, warmup) / 1e3
+    return median_ms(tick, frames, warmup) / 1e3
 
 
 def _case(viewer, lights: list, frames: int, warmup: int, moving: str = "all") -> dict:
@@ -96,7 +96,7 @@ def _empty_frame_ms(viewer, frames: int, warmup: int) -> float:
 def run_bench(size: int = 512, light_counts: tuple[int, ...] = LIGHT_COUNTS, frames: int = 200,
               warmup: int = 20, precision: str = "half", variant: str = "auto") -> dict:
     """Viewer fps at ``size`` x ``size`` with each light count; a JSON-ready dict."""
-    from app.commands.bench import bench_field, bench_lights
+    from app.bench.workload import bench_field, bench_lights
 
     from .loop import PANEL_WIDTH, Viewer, ViewerOptions
 

@@ -5,7 +5,7 @@ the image rectangle by ``shaders/viewer_display.frag``; each fragment fetches it
 field pixel (nearest, integer zoom) from the relighter's output texture directly,
 so the relit image never leaves the GPU. The transfer to 8 bits is
 ``rif.io.images.to_display`` of ``E * 2**exposure`` (linear or sRGB); the error map
-is ``rif.metrics.greylevel_error`` coloured by :func:`error_colour`.
+is ``rif.core.metrics.greylevel_error`` coloured by :func:`error_colour`.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import math
 import moderngl
 import numpy as np
 
-from rif.field import Field
+from rif.core.field import Field
 from rif.gl.programs import get_program
 
 from .mapping import Layout
@@ -63,7 +63,7 @@ def depth_texels(field: Field, layers=None) -> np.ndarray | None:
     finite range (-1 where nothing is seen) and the depth layer (-1 where none, or
     everywhere when ``layers`` is None); None for a field without depth.
 
-    ``layers`` is a ``rif.depth.DepthLayers``; a pixel's layer is that of the ``z``
+    ``layers`` is a ``rif.recover.depth.DepthLayers``; a pixel's layer is that of the ``z``
     (distance to the qr plane) of its surface point.
     """
     if field.depth is None:

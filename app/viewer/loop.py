@@ -25,9 +25,9 @@ from imgui_bundle import imgui
 from PIL import Image
 
 from rif.errors import InputError
-from rif.field import Field
+from rif.core.field import Field
 from rif.io.atomic import atomic_path
-from rif.lights import Light
+from rif.core.lights import Light
 
 from . import script as scripting
 from .display import Display, depth_texels
@@ -65,7 +65,7 @@ class ViewerOptions:
     precision: str = "half"  # the display is 8-bit: half storage is 0.12 greylevel at 255
     variant: str = "auto"
     vsync: bool = True
-    layers: object = None  # rif.depth.DepthLayers shown by the depth mode
+    layers: object = None  # rif.recover.depth.DepthLayers shown by the depth mode
 
 
 def default_window(field: Field) -> tuple[int, int]:

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rif.field import Camera
+from rif.core.field import Camera
 
 from .state import MIN_DIRECTION_Z, LightState
 

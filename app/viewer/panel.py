@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from imgui_bundle import imgui
 
-from rif.metrics import ErrorStats
+from rif.core.metrics import ErrorStats
 
 from .mapping import PANEL_WIDTH, Layout
 from .state import DISPLAY_MODES, LIGHT_KINDS, POLICIES, ActionError, ViewerState

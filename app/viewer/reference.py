@@ -2,10 +2,10 @@
 
 ``Reference`` loads the scene the field was synthesised from (at the field's
 resolution; its camera must be the field's) and ray casts its G-buffer once. The
-float64 truth (``rif.truth.exposure``) is recomputed when the lights change and the
-display needs it; the error statistics are ``rif.metrics.error_stats`` of
-``rif.metrics.greylevel_error`` over the pixels both cover. The spacing the paper's
-bound allows for the scene (``rif.sampling.scene_spacing``, a certified search that
+float64 truth (``rif.scenes.truth.exposure``) is recomputed when the lights change and the
+display needs it; the error statistics are ``rif.core.metrics.error_stats`` of
+``rif.core.metrics.greylevel_error`` over the pixels both cover. The spacing the paper's
+bound allows for the scene (``rif.theory.sampling.scene_spacing``, a certified search that
 takes a while) runs once in a background thread; until it is done the panel says so.
 """
 
@@ -17,10 +17,10 @@ from collections.abc import Sequence
 import numpy as np
 
 from rif.errors import InputError
-from rif.field import Field
-from rif.lights import Light
-from rif.metrics import ErrorStats, error_stats, greylevel_error
-from rif.relight import Relit
+from rif.core.field import Field
+from rif.core.lights import Light
+from rif.core.metrics import ErrorStats, error_stats, greylevel_error
+from rif.core.relight import Relit
 
 CAMERA_ATOL = 1e-6  # K, R, C of the scene and of the field agree to file rounding
 
@@ -29,7 +29,7 @@ class Reference:
     """The scene behind a field: truth images, errors and the sampling bound."""
 
     def __init__(self, scene_name: str, field: Field, tolerance: float) -> None:
-        from rif.scene import gbuffer, load_scene
+        from rif.scenes.scene import gbuffer, load_scene
 
         scene = load_scene(scene_name)
         h, w, c = field.shape
@@ -45,7 +45,7 @@ class Reference:
         self.scene, self.field = scene, field
         self.gbuf = gbuffer(scene)
         self._key: tuple | None = None
-        self._surface = None  # rif.truth.Surface of the G-buffer, made on first use
+        self._surface = None  # rif.scenes.truth.Surface of the G-buffer, made on first use
         self._truth = np.zeros((h, w, c))
         self.bound: dict | None = None
         self.bound_note = "computing the sampling bound..."
@@ -56,7 +56,7 @@ class Reference:
         """The float64 truth ``(H, W, C)`` under ``lights``; and whether it changed."""
         if key == self._key:
             return self._truth, False
-        from rif.truth import exposure, surface
+        from rif.scenes.truth import exposure, surface
 
         if self._surface is None:  # the G-buffer's lit pixels, once per viewer
             self._surface = surface(self.scene, self.gbuf)
@@ -82,9 +82,9 @@ class Reference:
 
     def _find_bound(self, tolerance: float) -> None:
         try:
-            from rif.sampling import scene_spacing
+            from rif.theory.sampling import scene_spacing
         except ImportError:
-            self.bound_note = "sampling bound: rif.sampling.scene_spacing is not available"
+            self.bound_note = "sampling bound: rif.theory.sampling.scene_spacing is not available"
             return
         try:
             step, why = scene_spacing(self.scene, self.gbuf, tolerance=tolerance, mode="2d")

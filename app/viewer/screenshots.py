@@ -88,10 +88,10 @@ def main(argv: list[str] | None = None) -> int:
                                      description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", default="docs/img", help="folder for the PNGs (docs/img)")
     args = parser.parse_args(argv)
-    from rif.field import LightGrid
+    from rif.core.field import LightGrid
     from rif.io.fieldfile import write_field
-    from rif.scene import load_scene
-    from rif.truth import synthesize
+    from rif.scenes.scene import load_scene
+    from rif.scenes.truth import synthesize
 
     from .mapping import compute_layout
 

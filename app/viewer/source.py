@@ -9,7 +9,7 @@ and nothing is read back. While one light of several is dragged only that light 
 drawn; the others' sum, drawn once, waits in :attr:`held` for the display to add.
 Lights the GL relighter refuses (a ``LightError``: today off-plane and directional
 lights, which need depth) fall back to
-``rif.relight.NumpyRelighter`` with the result uploaded, and ``note`` says so;
+``rif.core.relight.NumpyRelighter`` with the result uploaded, and ``note`` says so;
 ``backend="numpy"`` always does that.
 """
 
@@ -20,9 +20,9 @@ from collections.abc import Sequence
 import moderngl
 import numpy as np
 
-from rif.field import Field
-from rif.lights import Light, LightError
-from rif.relight import NumpyRelighter, Relit
+from rif.core.field import Field
+from rif.core.lights import Light, LightError
+from rif.core.relight import NumpyRelighter, Relit
 
 BACKENDS = ("gl", "numpy")
 VARIANTS = ("auto", "hardware", "exact")

@@ -16,8 +16,8 @@ from dataclasses import field as dc_field
 import numpy as np
 
 from rif.errors import InputError
-from rif.field import Field
-from rif.lights import DirectionalLight, Light, PointLight
+from rif.core.field import Field
+from rif.core.lights import DirectionalLight, Light, PointLight
 
 DISPLAY_MODES = ("relit", "truth", "error", "coverage", "depth")
 LIGHT_KINDS = ("point", "directional")
@@ -48,7 +48,7 @@ class LightState:
     intensity: float = 1.0
 
     def to_light(self, channels: int) -> Light:
-        """The ``rif.lights`` light this state describes, for a field of ``channels``."""
+        """The ``rif.core.lights`` light this state describes, for a field of ``channels``."""
         if channels == 3:
             power = np.asarray(self.colour, np.float64) * self.intensity
         else:
@@ -67,7 +67,7 @@ class LightState:
 
 
 def light_state_from(light: Light) -> LightState:
-    """A :class:`LightState` from a ``rif.lights`` light (RGB intensity as colour)."""
+    """A :class:`LightState` from a ``rif.core.lights`` light (RGB intensity as colour)."""
     power = np.asarray(light.intensity, np.float64)
     scale = float(power.max()) if power.size else 1.0
     colour = [1.0, 1.0, 1.0] if scale == 0 else list(np.resize(power / scale, 3))

@@ -4,7 +4,7 @@
 ``rif.gl.textures``  the field packed into 3D textures (split when too large).
 ``rif.gl.programs``  GLSL sources from ``shaders/``, ``#include`` and ``#define``
                      specialisation, programs cached per context.
-``rif.gl.relighter`` ``GLRelighter``, the shader twin of ``rif.relight.NumpyRelighter``.
+``rif.gl.relighter`` ``GLRelighter``, the shader twin of ``rif.core.relight.NumpyRelighter``.
 
 Importing ``rif.gl`` imports no GL library and creates no context: import the
 submodules you need (``from rif.gl.relighter import GLRelighter``).

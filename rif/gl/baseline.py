@@ -1,11 +1,11 @@
-"""``GLBaseline``: a PTM or HSH baseline (``rif.baselines``) evaluated in GLSL.
+"""``GLBaseline``: a PTM or HSH baseline (``rif.recover.baselines``) evaluated in GLSL.
 
 The fit's coefficients are uploaded once as a 2D texture array (one layer per basis term,
 one component per channel; half or float storage, a power-of-two scale keeping half in
 range, as for the field), with the LRGB chroma and, in per-pixel mode, each pixel's world
 point. ``shaders/baseline.frag`` computes the light's weight vector
 (``shaders/include/baseline_basis.glsl``: ``to_local``, ``light_weights``, the twins of
-``rif.baselines.to_local`` / ``BaselineFit.light_weights``) and the dot product, summed over
+``rif.recover.baselines.to_local`` / ``BaselineFit.light_weights``) and the dot product, summed over
 the lights. ``relight()`` returns the same ``Relit`` as the other relighters (coverage: the
 field's mask); ``render()`` only draws (benchmarks).
 """
@@ -17,12 +17,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..baselines import BaselineFit
-from ..errors import InputError
-from ..lights import DirectionalLight, Light, PointLight, intensity_for_channels
-from ..relight import Relit
-from .programs import get_program
-from .textures import PRECISIONS, storage_exponent
+from rif.recover.baselines import BaselineFit
+from rif.errors import InputError
+from rif.core.lights import DirectionalLight, Light, PointLight, intensity_for_channels
+from rif.core.relight import Relit
+from rif.gl.programs import get_program
+from rif.gl.textures import PRECISIONS, storage_exponent
 
 if TYPE_CHECKING:
     import moderngl
@@ -48,7 +48,7 @@ def light_uniforms(lights: Sequence[Light], channels: int) -> tuple[np.ndarray, 
 
 
 class GLBaseline:
-    """Evaluate a :class:`rif.baselines.BaselineFit` in GLSL.
+    """Evaluate a :class:`rif.recover.baselines.BaselineFit` in GLSL.
 
     Parameters
     ----------
@@ -68,7 +68,7 @@ class GLBaseline:
             raise InputError(f"GL precision must be one of {tuple(PRECISIONS)}, not {precision!r}")
         self._own_ctx = ctx is None
         if ctx is None:
-            from .context import create_context
+            from rif.gl.context import create_context
 
             ctx = create_context()
         self.ctx, self.fit, self.precision = ctx, fit, precision

@@ -1,10 +1,10 @@
 """GL capture (``rif synth --backend gl``): a scene's field rendered on the GPU path.
 
-The twin of :func:`rif.truth.synthesize`: the scene's G-buffer (:func:`rif.truth.surface`:
+The twin of :func:`rif.scenes.truth.synthesize`: the scene's G-buffer (:func:`rif.scenes.truth.surface`:
 positions, frames, view directions, materials) is uploaded once as float32 textures,
 and ``shaders/capture.frag`` evaluates the one exposure formula
 (``shaders/include/exposure.glsl``) with the BRDFs in GLSL, one include per model of
-:mod:`rif.brdf` (``shaders/include/brdf_<model>.glsl``, the same formulas and guards).
+:mod:`rif.theory.brdf` (``shaders/include/brdf_<model>.glsl``, the same formulas and guards).
 A scene compiles only the models it uses.
 
 Batches: one instanced draw renders many lights into one float32 framebuffer
@@ -41,12 +41,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..brdf import BlinnPhong, Lafortune, Lambert, OrenNayar, Ward
-from ..errors import InputError
-from ..field import Field, LightGrid
-from ..scene import GBuffer, Scene, gbuffer, load_scene
-from ..truth import Surface, field_meta, surface, synthesize
-from .programs import get_program, set_uniform
+from rif.theory.brdf import BlinnPhong, Lafortune, Lambert, OrenNayar, Ward
+from rif.errors import InputError
+from rif.core.field import Field, LightGrid
+from rif.scenes.scene import GBuffer, Scene, gbuffer, load_scene
+from rif.scenes.truth import Surface, field_meta, surface, synthesize
+from rif.gl.programs import get_program, set_uniform
 
 if TYPE_CHECKING:
     import moderngl
@@ -162,7 +162,7 @@ class GLCapture:
     Parameters
     ----------
     scene : the scene (no shadows: the GL path is local reflection only).
-    gbuf : its G-buffer (default: computed with :func:`rif.scene.gbuffer`).
+    gbuf : its G-buffer (default: computed with :func:`rif.scenes.scene.gbuffer`).
     ctx : a context from :mod:`rif.gl.context`; None makes (and later releases) one.
     framebuffer_bytes : the colour buffer's budget; it sets the lights per draw.
     """
@@ -178,7 +178,7 @@ class GLCapture:
         self.uniforms = material_uniforms(scene)
         self._own_ctx = ctx is None
         if ctx is None:
-            from .context import create_context
+            from rif.gl.context import create_context
 
             ctx = create_context()
         self.ctx = ctx
@@ -281,7 +281,7 @@ class GLCapture:
         """Samples under unit point lights at ``positions`` float64 ``(N, 3)``.
 
         Returns ``out`` (or a new array): float32 ``(N, H, W, C)``, C-contiguous; 0 where
-        no surface reflects towards the camera, as ``rif.truth.synthesize`` gives.
+        no surface reflects towards the camera, as ``rif.scenes.truth.synthesize`` gives.
         """
         positions = np.asarray(positions, np.float64).reshape(-1, 3)
         n, h, w, c = len(positions), self.height, self.width, self.channels
@@ -365,7 +365,7 @@ def synthesize_gl(scene: Scene, *, grid: LightGrid | None = None, gbuf: GBuffer 
                   progress: bool = False, ctx: moderngl.Context | None = None) -> Field:
     """Render every sample of the light grid (the scene's, or ``grid``) on the GPU path.
 
-    The same Field as :func:`rif.truth.synthesize` (float precision): samples float32
+    The same Field as :func:`rif.scenes.truth.synthesize` (float precision): samples float32
     ``(nr, nq, H, W, C)``, ``depth`` the G-buffer depth as float32 (``inf`` where nothing
     is seen), ``mask`` its coverage; computed in float32 with the BRDFs in GLSL.
 
@@ -419,7 +419,7 @@ def capture_benchmark(scene_name: str = "glossy-blob", lights: int = 64, *,
     gbuf = gbuffer(scene)
     own = ctx is None
     if own:
-        from .context import create_context
+        from rif.gl.context import create_context
 
         ctx = create_context()
     try:

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 from functools import cache
 from typing import TYPE_CHECKING
 
-from ..resources import resource_dir
+from rif.resources import resource_dir
 
 if TYPE_CHECKING:
     import moderngl

@@ -3,12 +3,12 @@
 The field is uploaded once (``rif.gl.textures``); a relight writes the light
 uniforms and draws one full-screen triangle per (field chunk, light batch) into a
 float32 framebuffer, then reads it back. ``relight()`` returns the same ``Relit``
-as ``rif.relight.relight``; ``render()`` only draws (for benchmarks and viewers,
+as ``rif.core.relight.relight``; ``render()`` only draws (for benchmarks and viewers,
 the result stays in ``output_texture``).
 
 Off-plane point lights and directional lights need depth: the field's own ``Z`` (or a
 ``depth=`` array), uploaded as R32F (``DEPTH_MODE`` exact), or depth layers
-(``rif.layers.LayeredDepth``: an R8UI/R16UI index map and an R32F table, ``DEPTH_MODE``
+(``rif.core.layers.LayeredDepth``: an R8UI/R16UI index map and an R32F table, ``DEPTH_MODE``
 layers). Depth is uploaded the first time a light set needs it, never for a set of
 on-plane lights, which runs the unchanged on-plane program (``DEPTH_MODE 0``);
 ``depth_bytes`` counts what was uploaded.
@@ -21,13 +21,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..errors import InputError
-from ..field import Field
-from ..layers import LayeredDepth, pixel_geometry
-from ..lights import DirectionalLight, Light, LightError, PointLight, intensity_for_channels
-from ..relight import POLICIES, Relit
-from .programs import get_program, set_uniform
-from .textures import (
+from rif.errors import InputError
+from rif.core.field import Field
+from rif.core.layers import LayeredDepth, pixel_geometry
+from rif.core.lights import DirectionalLight, Light, LightError, PointLight, intensity_for_channels
+from rif.core.relight import POLICIES, Relit
+from rif.gl.programs import get_program, set_uniform
+from rif.gl.textures import (
     PRECISIONS, DepthTextures, upload_exact_depth, upload_field, upload_layered_depth,
 )
 
@@ -92,7 +92,7 @@ class GLRelighter:
         ``"exact"`` (``texelFetch`` and ``mix`` in the shader).
     max_texture_size, byte_budget : splitting limits, see ``rif.gl.textures``.
     depth : the depth off-plane and directional lights are relit from: a float array
-        ``(H, W)`` (distance along each ray; exact), a ``rif.layers.LayeredDepth``
+        ``(H, W)`` (distance along each ray; exact), a ``rif.core.layers.LayeredDepth``
         (layers), or None for the field's own ``Z``. Uploaded on the first light set
         that needs it; an array is uploaded once per object (do not change it in place).
     """
@@ -114,7 +114,7 @@ class GLRelighter:
             raise InputError(f"GL precision must be one of {tuple(PRECISIONS)}, not {precision!r}")
         self._own_ctx = ctx is None
         if ctx is None:
-            from .context import create_context
+            from rif.gl.context import create_context
 
             ctx = create_context()
         self.ctx = ctx
@@ -313,7 +313,7 @@ class GLRelighter:
         """Relight under ``lights``; the same contract as ``NumpyRelighter``.
 
         ``depth``: for off-plane and directional lights, a float array ``(H, W)`` or a
-        ``rif.layers.LayeredDepth`` (default: the relighter's, else the field's ``Z``);
+        ``rif.core.layers.LayeredDepth`` (default: the relighter's, else the field's ``Z``);
         on-plane lights need none.
 
         Returns

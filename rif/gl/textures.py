@@ -42,8 +42,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..errors import InputError
-from ..field import Field
+from rif.errors import InputError
+from rif.core.field import Field
 
 if TYPE_CHECKING:
     import moderngl

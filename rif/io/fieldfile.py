@@ -27,9 +27,9 @@ from pathlib import Path
 import numpy as np
 import OpenEXR
 
-from ..errors import InputError
-from ..field import CHANNELS_BY_COUNT, Camera, Field, FieldError, LightGrid
-from .atomic import atomic_path
+from rif.errors import InputError
+from rif.core.field import CHANNELS_BY_COUNT, Camera, Field, FieldError, LightGrid
+from rif.io.atomic import atomic_path
 
 FORMAT = "rif-field"
 VERSION = 1

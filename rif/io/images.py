@@ -15,8 +15,8 @@ import numpy as np
 import OpenEXR
 from PIL import Image
 
-from ..errors import InputError
-from .atomic import atomic_path
+from rif.errors import InputError
+from rif.io.atomic import atomic_path
 
 IMAGE_SUFFIXES = (".exr", ".png")
 DISPLAYS = ("linear", "srgb")

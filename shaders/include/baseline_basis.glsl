@@ -5,7 +5,7 @@
 // ptm_basis: [lu^2, lv^2, lu lv, lu, lv, 1] of the unit direction (Malzbender et al. 2001).
 // hsh_basis: real hemispherical harmonics (Gautron et al. 2004) of order 2 (4 terms) or
 // 3 (9 terms), term l^2 + l + m, written without the pole singularity through
-// g = sqrt(w / (1 + w)) and t = 2 w - 1 (see rif.baselines.hsh_basis).
+// g = sqrt(w / (1 + w)) and t = 2 w - 1 (see rif.recover.baselines.hsh_basis).
 
 #define MODEL_HSH 0   // 0: PTM (6 terms), 1: HSH
 #define TERMS 6       // 6 (PTM), 4 (HSH order 2) or 9 (HSH order 3)

@@ -1,8 +1,8 @@
-// The four samples around a qr point and their weights: rif.relight.bilinear_weights.
+// The four samples around a qr point and their weights: rif.core.relight.bilinear_weights.
 // Returns whether (q, r) lies inside the grid. Under POLICY_ZERO 0 (clamp) an outside
 // point takes the edge sample's weights; under POLICY_ZERO 1 the caller drops it.
 //
-// Grid coordinates within GRID_SNAP of an integer are that integer (rif.relight's
+// Grid coordinates within GRID_SNAP of an integer are that integer (rif.core.relight's
 // _snap): float32 q, q0, dq and the division put f = (q - q0) / dq up to about
 // 9 unit roundoffs of (|q| + |q0|) / dq off, so a light meant to sit on a sample
 // (or on the grid's edge) reproduces it exactly and counts as inside.

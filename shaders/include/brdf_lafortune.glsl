@@ -1,4 +1,4 @@
-// rif.brdf.Lafortune: rho = diffuse + sum_i max(0, Cx lx vx + Cy ly vy + Cz lz vz) ** k_i.
+// rif.theory.brdf.Lafortune: rho = diffuse + sum_i max(0, Cx lx vx + Cy ly vy + Cz lz vz) ** k_i.
 // l, v: unit vectors towards the light and the camera in the local frame (t, b, n).
 //
 // Each lobe is |c|^k (c_hat . l)^k with c = (Cx vx, Cy vy, Cz vz), written so that a

@@ -1,4 +1,4 @@
-// rif.brdf.Lambert: a constant BRDF value rho (not the albedo).
+// rif.theory.brdf.Lambert: a constant BRDF value rho (not the albedo).
 // l, v: unit vectors towards the light and the camera in the local frame (t, b, n).
 
 #define BRDF_LAMBERT 1

@@ -1,12 +1,12 @@
-// rif.brdf.OrenNayar (qualitative model): rho_ON = rho/pi (A + B t),
+// rif.theory.brdf.OrenNayar (qualitative model): rho_ON = rho/pi (A + B t),
 //   t = max(0, ux wx + uy wy) / max(uz, wz, ON_COS_MIN),  u = l/|l|, w = v/|v|
 // (max(0, cos dphi) sin(alpha) tan(beta) in components). A and B come from the model's
-// sigma (rif.brdf.OrenNayar.ab, float64). A zero vector has no direction: its terms are 0.
+// sigma (rif.theory.brdf.OrenNayar.ab, float64). A zero vector has no direction: its terms are 0.
 
 #define BRDF_OREN_NAYAR 1
 
 #if BRDF_OREN_NAYAR
-const float ON_COS_MIN = 1e-6;  // rif.brdf.ON_COS_MIN
+const float ON_COS_MIN = 1e-6;  // rif.theory.brdf.ON_COS_MIN
 const float OREN_NAYAR_PI = 3.14159265358979;
 
 vec3 oren_nayar_unit(vec3 a) {

@@ -1,4 +1,4 @@
-// Lobe powers in float32 without cancellation (rif.brdf: a power x**k is exp(k log x)
+// Lobe powers in float32 without cancellation (rif.theory.brdf: a power x**k is exp(k log x)
 // on x > 0 and exactly 0 for x <= 0).
 //
 // A lobe x**k with x near 1 and k in the hundreds needs log(x) far below float32's

@@ -1,4 +1,4 @@
-// rif.brdf.Ward, anisotropic, with h = l + v:
+// rif.theory.brdf.Ward, anisotropic, with h = l + v:
 //   rho = rho_d/pi + rho_s exp(-(hx^2/ax^2 + hy^2/ay^2)/hz^2) / (4 pi ax ay sqrt(lz vz)),
 // the specular term exactly 0 where lz or vz is below WARD_Z_MIN.
 // l, v: unit vectors towards the light and the camera in the local frame (t, b, n).
@@ -6,7 +6,7 @@
 #define BRDF_WARD 1
 
 #if BRDF_WARD
-const float WARD_Z_MIN = 1e-6;  // rif.brdf.WARD_Z_MIN
+const float WARD_Z_MIN = 1e-6;  // rif.theory.brdf.WARD_Z_MIN
 const float WARD_PI = 3.14159265358979;
 
 // p = (rho_d, rho_s, alpha_x, alpha_y)

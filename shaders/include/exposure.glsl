@@ -1,7 +1,7 @@
-// The exposure of one surface point under one unit point light: rif.truth.light_geometry
-// and rif.truth.reflect, the one exposure formula (DESIGN §2, paper Sec. 4.1, c1 = 1):
+// The exposure of one surface point under one unit point light: rif.scenes.truth.light_geometry
+// and rif.scenes.truth.reflect, the one exposure formula (DESIGN §2, paper Sec. 4.1, c1 = 1):
 //   E = rho(L, V) * (N.L) * irradiance * colour,  irradiance = 1 / d^2,
-//   0 where N.L <= 0 (N.V > 0 holds on every pixel that is shaded: rif.truth.surface).
+//   0 where N.L <= 0 (N.V > 0 holds on every pixel that is shaded: rif.scenes.truth.surface).
 //
 // Positions come in two float32 parts, hi + lo = the float64 position minus a reference
 // point (rif/gl/capture.py): the difference light - point is then good to float32's

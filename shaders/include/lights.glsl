@@ -1,4 +1,4 @@
-// The lights of one draw (rif.lights): a uniform array of at most MAX_LIGHTS.
+// The lights of one draw (rif.core.lights): a uniform array of at most MAX_LIGHTS.
 //
 // u_light_position[l] is homogeneous, so the kind of light is its w:
 //   w = 1: a point light at (q, r, z); z = 0 is on the qr plane;

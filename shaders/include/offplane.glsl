@@ -1,5 +1,5 @@
 // Off-plane point lights and directional lights from per-pixel depth (DESIGN §4), the
-// float32 twin of rif.relight.surface_points and rif.relight.plane_query.
+// float32 twin of rif.core.relight.surface_points and rif.core.relight.plane_query.
 //
 // Per pixel: the ray V = normalize(R inv(K) (u, v, 1)) (rif.Camera.rays), the depth a
 // along it, the surface point A = C + a V. For a point light L on the camera's side of
@@ -8,7 +8,7 @@
 // light w (towards the light, w_z < 0) q* = A + s w, s = -A_z / w_z = |A q*|, gain s^2.
 //
 // DEPTH_MODE 0: no depth; the program relights on-plane lights only (nothing here runs).
-// DEPTH_MODE 1: depth layers (rif.layers.LayeredDepth): u_depth_layer holds each pixel's
+// DEPTH_MODE 1: depth layers (rif.core.layers.LayeredDepth): u_depth_layer holds each pixel's
 //   layer index (R8UI or R16UI; u_no_layer: no depth), u_layer_rep row 0 the table's
 //   representative depths a_hat_rep. The pixel's depth is converted from a_hat_rep
 //   along its own ray: z = a_hat_rep / kappa(cos phi), a = (z - C_z) / cos phi, with
@@ -93,7 +93,7 @@ bool light_query_offplane(int l, vec3 A, out vec2 qr, out float gain) {
 
 // Under the clamp policy a q* outside the grid reads the edge sample at q_c; its value
 // carries the falloff 1/|A q_c|^2, so the gain is taken from q_c, not q*: exact inside
-// the grid (q_c = q*) and bounded outside (rif.relight.clamped_gain).
+// the grid (q_c = q*) and bounded outside (rif.core.relight.clamped_gain).
 float clamped_gain(int l, vec3 A, vec2 qr) {
     vec2 last = u_grid_origin + u_grid_spacing * vec2(u_grid_size - 1);
     vec2 qc = clamp(qr, u_grid_origin, last);

@@ -1,0 +1,122 @@
+"""Novel lights: point lights (on or off the qr plane) and directional lights.
+
+A light's ``intensity`` is a scalar or an RGB triple (radiant intensity in W/sr for
+point lights, the irradiance scale ``E_dir`` for directional ones, DESIGN §4).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from rif.errors import InputError
+
+
+class LightError(InputError):
+    """A light specification that cannot be used; the message says why."""
+
+
+def _intensity(value) -> np.ndarray:
+    a = np.atleast_1d(np.asarray(value, dtype=np.float64))
+    if a.shape not in ((1,), (3,)) or not np.all(np.isfinite(a)) or np.any(a < 0):
+        raise LightError(f"light intensity must be 1 or 3 finite values >= 0, not {value!r}")
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class PointLight:
+    """A point light at ``position = (q, r, z)``; ``z = 0`` is on the qr plane."""
+
+    position: tuple[float, float, float]
+    intensity: np.ndarray | float = 1.0
+
+    def __post_init__(self) -> None:
+        p = tuple(float(x) for x in self.position)
+        if len(p) != 3 or not all(math.isfinite(x) for x in p):
+            raise LightError(f"point light position must be 3 finite numbers, not {self.position}")
+        object.__setattr__(self, "position", p)
+        object.__setattr__(self, "intensity", _intensity(self.intensity))
+
+    @property
+    def on_plane(self) -> bool:
+        return self.position[2] == 0.0
+
+    def __repr__(self) -> str:
+        return f"PointLight({self.position}, {self.intensity.tolist()})"
+
+
+@dataclass(frozen=True, eq=False)
+class DirectionalLight:
+    """A directional light; ``direction`` points from the surface towards the light.
+
+    The light must come from the camera's side of the qr plane: ``direction_z < 0``.
+    """
+
+    direction: tuple[float, float, float]
+    intensity: np.ndarray | float = 1.0
+
+    def __post_init__(self) -> None:
+        w = np.asarray(self.direction, dtype=np.float64)
+        n = float(np.linalg.norm(w)) if w.shape == (3,) else 0.0
+        if not (math.isfinite(n) and n > 0):
+            raise LightError(f"directional light needs a finite non-zero 3-vector, not {self.direction}")
+        w = w / n
+        if not w[2] < 0:
+            raise LightError(
+                f"directional light direction must point towards the qr plane side (z < 0), "
+                f"not {tuple(w.round(6))}"
+            )
+        object.__setattr__(self, "direction", tuple(float(x) for x in w))
+        object.__setattr__(self, "intensity", _intensity(self.intensity))
+
+    def __repr__(self) -> str:
+        return f"DirectionalLight({self.direction}, {self.intensity.tolist()})"
+
+
+Light = PointLight | DirectionalLight
+
+
+def _split_spec(spec: str, what: str) -> tuple[list[float], np.ndarray]:
+    where, _, power = spec.partition(":")
+    try:
+        coords = [float(x) for x in where.split(",")]
+        intensity = _intensity([float(x) for x in power.split(",")] if power else 1.0)
+    except ValueError:
+        raise LightError(f"cannot read {what} {spec!r}: expected numbers like {_EXAMPLES[what]}") from None
+    return coords, intensity
+
+
+_EXAMPLES = {"light": "'0.1,-0.2' or '0.1,-0.2,-0.5:2' or '0,0:1,0.5,0.5'", "directional": "'0,0.3,-1:0.8'"}
+
+
+def parse_light(spec: str) -> PointLight:
+    """Parse ``q,r[,z][:I]`` where ``I`` is a scalar or ``R,G,B``."""
+    coords, intensity = _split_spec(spec, "light")
+    if len(coords) not in (2, 3):
+        raise LightError(f"light {spec!r} needs 2 or 3 coordinates (q,r[,z]), not {len(coords)}")
+    q, r, *z = coords
+    return PointLight((q, r, z[0] if z else 0.0), intensity)
+
+
+def parse_directional(spec: str) -> DirectionalLight:
+    """Parse ``x,y,z[:E]`` (direction towards the light, ``z < 0``)."""
+    coords, intensity = _split_spec(spec, "directional")
+    if len(coords) != 3:
+        raise LightError(f"directional light {spec!r} needs 3 coordinates x,y,z, not {len(coords)}")
+    return DirectionalLight(tuple(coords), intensity)
+
+
+def intensity_for_channels(light: Light, channels: int) -> np.ndarray:
+    """The light's intensity as a float64 vector of ``channels`` values.
+
+    A scalar applies to every channel; an RGB intensity on a one-channel field is
+    refused rather than guessed.
+    """
+    a = light.intensity
+    if a.shape == (1,):
+        return np.repeat(a, channels)
+    if channels == 3:
+        return a
+    raise LightError(f"{light!r} has an RGB intensity but the field has one channel (Y)")
