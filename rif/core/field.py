@@ -15,6 +15,9 @@ import numpy as np
 from rif.errors import InputError
 
 
+LIGHT_KINDS = ("point", "directional")  # what a field's grid samples
+
+
 class FieldError(InputError):
     """A field, grid or camera that is not valid; the message says what and why."""
 
@@ -181,6 +184,10 @@ class Field:
     depth : float32 ``(H, W)`` distance along each viewing ray, or None; ``inf`` where
         nothing is seen.
     mask : bool ``(H, W)`` coverage (a surface is seen), or None (all covered).
+    light_kind : ``"point"`` (the grid is light positions on the qr plane, unit
+        intensity) or ``"directional"`` (the grid is over the plane at infinity,
+        ``(u, v) = (w_x / -w_z, w_y / -w_z)`` for the unit direction ``w`` towards the
+        light, unit irradiance; paper Sec. 7).
     """
 
     samples: np.ndarray
@@ -190,8 +197,11 @@ class Field:
     depth: np.ndarray | None = None
     mask: np.ndarray | None = None
     meta: dict = field(default_factory=dict)
+    light_kind: str = "point"
 
     def __post_init__(self) -> None:
+        if self.light_kind not in LIGHT_KINDS:
+            raise FieldError(f"field light_kind must be one of {LIGHT_KINDS}, not {self.light_kind!r}")
         s = self.samples
         if s.ndim != 5:
             raise FieldError(f"field samples must have shape (nr, nq, H, W, C), not {s.shape}")

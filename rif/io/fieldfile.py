@@ -13,7 +13,7 @@ Layout (version 1):
   plane, "z=0; q=x; r=y"), ``K`` M33d, ``R`` M33d (camera to world), ``C`` V3d,
   ``imax`` V2d (I_max, 0), ``units``, ``channels`` (e.g. "R,G,B"), ``precision``
   ("half"|"float"), ``halfScaleLog2`` (int: stored = true * 2**-s, so that samples
-  beyond half range never become inf), ``lightKind`` ("point"), ``meta`` (JSON).
+  beyond half range never become inf), ``lightKind`` ("point" or "directional"), ``meta`` (JSON).
 """
 
 from __future__ import annotations
@@ -98,7 +98,7 @@ def write_field(path: str | os.PathLike, field: Field, *, precision: str = "floa
         "rif.channels": ",".join(names),
         "rif.precision": precision,
         "rif.halfScaleLog2": int(scale),
-        "rif.lightKind": "point",
+        "rif.lightKind": field.light_kind,
         "rif.meta": json.dumps(field.meta, sort_keys=True, default=str),
     }
     with atomic_path(path) as tmp, OpenEXR.File(header, channels) as exr:
@@ -214,4 +214,5 @@ def read_field(path: str | os.PathLike) -> Field:
         if np.any(~np.isfinite(depth[seen])) or np.any(depth[seen] <= 0):
             raise FieldFileError(f"{path}: depth channel Z must be finite and > 0 on covered pixels")
     meta = dict(info["meta"], precision=info["precision"])
-    return Field(samples, grid, camera, info["i_max"], depth=depth, mask=mask, meta=meta)
+    return Field(samples, grid, camera, info["i_max"], depth=depth, mask=mask, meta=meta,
+                 light_kind=info["light_kind"])

@@ -165,3 +165,19 @@ def test_field_model_validation():
         rif.LightGrid(0, -0.1, 3, 0, 0.1, 3)
     with pytest.raises(rif.FieldError, match="nr must be an integer >= 2"):
         rif.LightGrid(0, 0.1, 3, 0, 0.1, 1)
+
+
+def test_light_kind_round_trips_and_unknown_kinds_are_refused(tmp_path):
+    rng = fresh_rng("light-kind")
+    field = random_field(rng)
+    directional = rif.Field(field.samples, field.grid, field.camera, field.i_max, light_kind="directional")
+    write_field(tmp_path / "d.exr", directional)
+    assert read_field(tmp_path / "d.exr").light_kind == "directional"
+    assert read_field(_written(field, tmp_path / "p.exr")).light_kind == "point"
+    with pytest.raises(rif.FieldError, match="light_kind"):
+        rif.Field(field.samples, field.grid, field.camera, field.i_max, light_kind="spot")
+
+
+def _written(field, path):
+    write_field(path, field)
+    return path
