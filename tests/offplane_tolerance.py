@@ -188,7 +188,7 @@ def gl_bound(field: rif.Field, lights, depth, variant: str, precision: str, rend
     tol = np.zeros(shape)
     ambiguous = np.zeros(shape, bool)
     powers = np.zeros(shape)
-    need = [x for x in lights if not (isinstance(x, PointLight) and x.on_plane)]
+    need = [x for x in lights if x.needs_depth]
     if need:
         a = np.asarray(field.depth if depth is None else depth, np.float64)
         valid = np.isfinite(a) & (a > 0)
@@ -205,7 +205,7 @@ def gl_bound(field: rif.Field, lights, depth, variant: str, precision: str, rend
               + (np.abs(a) * dv)[..., None] + np.abs(rays) * da[..., None])
     for light in lights:
         power = float(np.max(light.intensity))
-        if isinstance(light, PointLight) and light.on_plane:
+        if not light.needs_depth:
             q = np.full(shape, light.position[0])
             r = np.full(shape, light.position[1])
             dq = np.zeros((*shape, 2))

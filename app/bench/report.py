@@ -47,7 +47,7 @@ import numpy as np
 
 from rif.errors import InputError
 from rif.core.field import Field
-from rif.core.lights import Light, PointLight
+from rif.core.lights import Light, needs_depth
 from rif.core.metrics import DEFAULT_TOLERANCE, greylevel_error
 from rif.core.relight import Relit, relight
 from app.bench.report_scene import (
@@ -180,7 +180,7 @@ class RifRunner(Runner):
     def relit(self, lights, depth):
         if self.gl is None:
             return relight(self.field, lights, policy=POLICY, dtype=self.dtype, depth=depth)
-        needs = any(not (isinstance(x, PointLight) and x.on_plane) for x in lights)
+        needs = needs_depth(lights)
         try:
             if needs:
                 return self.gl.relight(lights, policy=POLICY, depth=depth)
@@ -192,7 +192,7 @@ class RifRunner(Runner):
         if self.gl is None:
             self.relit(lights, depth)
             return
-        needs = any(not (isinstance(x, PointLight) and x.on_plane) for x in lights)
+        needs = needs_depth(lights)
         if needs and self._render_depth:
             self.gl.render(lights, POLICY, depth=depth)
         elif needs:  # a render() without depth: time the whole relight (readback included)
@@ -512,11 +512,11 @@ def _gl_context(opts: ReportOptions):
         bool(opts.baselines) and any(b.startswith("gl") for b in opts.baseline_backends))
     if not opts.gl or not wanted:
         return None, "GL disabled (--no-gl)" if not opts.gl else None
-    try:
-        from rif.gl.context import create_context
+    from rif.gl.context import GLUnavailable, create_context
 
+    try:
         return create_context(), None
-    except (ImportError, RuntimeError) as exc:
+    except GLUnavailable as exc:
         return None, f"GL unavailable: {' '.join(str(exc).split())}"
 
 

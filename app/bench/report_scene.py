@@ -234,7 +234,7 @@ def smooth_mask(gbuf, grid: LightGrid, lights: Sequence[Light]) -> np.ndarray:
     points, normals = gbuf.position, gbuf.normal
     ok = gbuf.coverage.copy()
     for light in lights:
-        if isinstance(light, PointLight) and light.on_plane:
+        if not light.needs_depth:
             qr = np.broadcast_to(np.asarray(light.position[:2]), (*points.shape[:2], 2))
         else:
             qr = plane_query(points, light)[0]

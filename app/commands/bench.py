@@ -74,10 +74,12 @@ def run_gpu(args: argparse.Namespace) -> int:
         nbytes = 4 * n * h * w * c * BYTES_PER_SAMPLE[precision]
         return nbytes, nbytes / bandwidth * 1e3
 
+    from rif.gl.context import GLUnavailable
+
     cases, gl_info = [], {}
     try:
         gl_cases, gl_info = time_gl(field, lights_for, frames, warmup)
-    except RuntimeError as exc:  # GLUnavailable: still report NumPy
+    except GLUnavailable as exc:  # still report NumPy; a shader error is a failure
         gl_cases, gl_info = [], {"gl_unavailable": " ".join(str(exc).split())}
     cases += gl_cases
     cases += time_numpy(field, lights_for, frames, warmup)

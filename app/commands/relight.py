@@ -25,7 +25,7 @@ from rif.errors import InputError
 from rif.io.fieldfile import read_field
 from rif.io.images import DISPLAYS, write_image
 from rif.core.layers import DEFAULT_TOLERANCE, LayeredDepth, layer_depth, parse_layers
-from rif.core.lights import DirectionalLight, PointLight
+from rif.core.lights import NEEDS_DEPTH, DirectionalLight, PointLight, needs_depth
 from rif.core.relight import POLICIES, NumpyRelighter
 
 from ._common import add_json, add_lights, emit, lights_from
@@ -117,12 +117,11 @@ def read_depth_map(path: str | Path, shape: tuple[int, int]) -> np.ndarray:
 def _depth_for(args, field, lights) -> tuple[np.ndarray | LayeredDepth | None, dict]:
     """The depth the lights need (none for on-plane lights) and its JSON figures."""
     mode = parse_layers(args.layers)
-    if not any(not (isinstance(x, PointLight) and x.on_plane) for x in lights):
+    if not needs_depth(lights):
         return None, {"depth": None, "layers": None, "notes": []}
     depth = read_depth_map(args.depth, field.shape[:2]) if args.depth else None
     if depth is None and field.depth is None:
-        raise InputError("off-plane and directional lights need depth: the field has no Z "
-                         "channel; give --depth PATH or recover one with `rif depth`")
+        raise InputError(NEEDS_DEPTH)
     chosen = layer_depth(field, mode, depth=depth, brdf=args.brdf, tolerance=args.tolerance)
     notes = []
     if isinstance(chosen, LayeredDepth) and any(

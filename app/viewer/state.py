@@ -17,7 +17,7 @@ import numpy as np
 
 from rif.errors import InputError
 from rif.core.field import Field
-from rif.core.lights import DirectionalLight, Light, PointLight
+from rif.core.lights import NEEDS_DEPTH, DirectionalLight, Light, PointLight
 
 DISPLAY_MODES = ("relit", "truth", "error", "coverage", "depth")
 LIGHT_KINDS = ("point", "directional")
@@ -187,9 +187,8 @@ class ViewerState:
             if not (math.isfinite(float(intensity)) and float(intensity) >= 0):
                 raise ActionError(f"light intensity must be finite and >= 0, not {intensity}")
             new.intensity = float(intensity)
-        if self.field.depth is None and (new.kind == "directional" or new.position[2] != 0):
-            raise ActionError("off-plane and directional lights need depth and this field has "
-                              "none: keep z = 0, or open a field with a Z channel")
+        if self.field.depth is None and new.to_light(self.field.shape[2]).needs_depth:
+            raise ActionError(f"{NEEDS_DEPTH}; or keep the light at z = 0")
         light.__dict__.update(new.__dict__)
         self._changed()
 

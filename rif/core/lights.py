@@ -43,6 +43,11 @@ class PointLight:
     def on_plane(self) -> bool:
         return self.position[2] == 0.0
 
+    @property
+    def needs_depth(self) -> bool:
+        """Off the qr plane: relit from per-pixel depth (paper Sec. 5)."""
+        return not self.on_plane
+
     def __repr__(self) -> str:
         return f"PointLight({self.position}, {self.intensity.tolist()})"
 
@@ -71,11 +76,26 @@ class DirectionalLight:
         object.__setattr__(self, "direction", tuple(float(x) for x in w))
         object.__setattr__(self, "intensity", _intensity(self.intensity))
 
+    @property
+    def needs_depth(self) -> bool:
+        """Always: a directional light is relit from per-pixel depth (paper Sec. 7)."""
+        return True
+
     def __repr__(self) -> str:
         return f"DirectionalLight({self.direction}, {self.intensity.tolist()})"
 
 
 Light = PointLight | DirectionalLight
+
+# The one message for a light set that needs depth where there is none.
+NEEDS_DEPTH = ("lights not on the qr plane (off-plane and directional lights) need depth: the "
+               "field has no Z channel and no depth was given; give a depth map (--depth) or "
+               "recover one with `rif depth`")
+
+
+def needs_depth(lights) -> bool:
+    """Whether any of ``lights`` is relit from depth (``Light.needs_depth``)."""
+    return any(light.needs_depth for light in lights)
 
 
 def _split_spec(spec: str, what: str) -> tuple[list[float], np.ndarray]:

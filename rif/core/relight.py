@@ -17,7 +17,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from rif.core.field import Field, LightGrid
-from rif.core.lights import DirectionalLight, Light, LightError, PointLight, intensity_for_channels
+from rif.core.lights import (
+    NEEDS_DEPTH, DirectionalLight, Light, LightError, PointLight, intensity_for_channels,
+)
 
 POLICIES = ("clamp", "zero")
 # Grid coordinates this close to an integer are that integer: q = q0 + i*dq rounds,
@@ -121,10 +123,7 @@ def depth_along_rays(field: Field, depth: np.ndarray | None = None) -> tuple[np.
     defaults to the field's ``Z`` channel."""
     depth = field.depth if depth is None else depth
     if depth is None:
-        raise LightError(
-            "off-plane and directional lights need depth: the field has no Z channel; "
-            "give a depth map (--depth) or recover one with `rif depth`"
-        )
+        raise LightError(NEEDS_DEPTH)
     depth = np.asarray(depth, np.float64)
     if depth.shape != field.shape[:2]:
         raise LightError(f"depth map must have shape {field.shape[:2]}, not {depth.shape}")
@@ -251,8 +250,8 @@ def _relight(field: Field, lights: Sequence[Light], policy: str, dtype, surface)
         raise ValueError(f"relight dtype must be float32 or float64, not {dtype}")
     if policy not in POLICIES:
         raise ValueError(f"out-of-grid policy must be one of {POLICIES}, not {policy!r}")
-    on_plane = [x for x in lights if isinstance(x, PointLight) and x.on_plane]
-    off_plane = [x for x in lights if not (isinstance(x, PointLight) and x.on_plane)]
+    on_plane = [x for x in lights if not x.needs_depth]
+    off_plane = [x for x in lights if x.needs_depth]
     h, w, c = field.shape
     image = np.zeros((h, w, c), dtype)
     coverage = np.ones((h, w), bool) if field.mask is None else field.mask.copy()

@@ -46,7 +46,8 @@ from rif.errors import InputError
 from rif.core.field import Field, LightGrid
 from rif.scenes.scene import GBuffer, Scene, gbuffer, load_scene
 from rif.scenes.truth import Surface, field_meta, surface, synthesize
-from rif.gl.programs import get_program, set_uniform
+from rif.gl.passes import GLPass
+from rif.gl.programs import set_uniform, write_uniform
 
 if TYPE_CHECKING:
     import moderngl
@@ -156,7 +157,7 @@ def _gl_limit(ctx: moderngl.Context) -> int:
                    *info["GL_MAX_VIEWPORT_DIMS"]))
 
 
-class GLCapture:
+class GLCapture(GLPass):
     """A scene's G-buffer uploaded to GL, ready to render samples under many lights.
 
     Parameters
@@ -176,15 +177,10 @@ class GLCapture:
         self.scene = scene
         self.gbuf = gbuf if gbuf is not None else gbuffer(scene)
         self.uniforms = material_uniforms(scene)
-        self._own_ctx = ctx is None
-        if ctx is None:
-            from rif.gl.context import create_context
-
-            ctx = create_context()
-        self.ctx = ctx
+        super().__init__(ctx)
         self.height, self.width = self.gbuf.shape
         self.channels = scene.channels
-        self._textures: list = []
+        self._textures: list = []  # (unit, uniform name, texture) of the G-buffer
         try:
             self._setup(framebuffer_bytes)
         except BaseException:
@@ -201,20 +197,17 @@ class GLCapture:
         pixel_bytes = 16 if self.channels == 3 else 4
         self.lights_per_batch = max(1, min(limit // h, framebuffer_bytes // (pixel_bytes * w * h)))
         self._upload(surface(self.scene, self.gbuf))
-        self.program = get_program(ctx, VERTEX, FRAGMENT, capture_defines(self.uniforms))
-        self._vao = ctx.vertex_array(self.program, [])
-        self._color = ctx.renderbuffer((w, self.lights_per_batch * h),
-                                       components=4 if self.channels == 3 else 1, dtype="f4")
-        self.fbo = ctx.framebuffer(color_attachments=[self._color])
+        self.program, self._vao = self.program_for(VERTEX, FRAGMENT,
+                                                   capture_defines(self.uniforms))
+        self.target((w, self.lights_per_batch * h), 4 if self.channels == 3 else 1,
+                    renderbuffer=True)
 
     # -- uploads ---------------------------------------------------------------------
 
     def _texture(self, unit: int, name: str, data: np.ndarray):
         """Upload float32 ``data`` ``(rows, cols, 4)`` as texture unit ``unit`` of ``name``."""
         rows, cols, comps = data.shape
-        tex = self.ctx.texture((cols, rows), comps, np.ascontiguousarray(data).tobytes(),
-                               dtype="f4")
-        tex.filter = (self.ctx.NEAREST, self.ctx.NEAREST)
+        tex = self.texture((cols, rows), comps, np.ascontiguousarray(data).tobytes())
         tex.repeat_x = tex.repeat_y = False
         self._textures.append((unit, name, tex))
         return tex
@@ -264,15 +257,13 @@ class GLCapture:
                                                       strict=True))]
         for unit, name, tex in units:
             tex.use(unit)
-            if name in prog:
-                prog[name].value = unit
+            set_uniform(prog, name, unit)
         set_uniform(prog, "u_height", self.height)
         for name, values in (("u_material_model", u.model), ("u_material_param", u.param),
                              ("u_material_color", u.color), ("u_lafortune_lobe", u.lobe),
                              ("u_lafortune_norm", u.norm)):
-            if name in prog:
-                size = prog[name].array_length
-                prog[name].write(np.ascontiguousarray(values[:size]).tobytes())
+            size = prog[name].array_length if name in prog else 0
+            write_uniform(prog, name, np.ascontiguousarray(values[:size]).tobytes())
 
     # -- rendering -------------------------------------------------------------------
 
@@ -292,20 +283,16 @@ class GLCapture:
                              f"{out.dtype} {out.shape}")
         if n == 0:
             return out
-        ctx = self.ctx
-        previous = ctx.fbo
         bar = _progress(n, progress)
         chunk = self.lights_per_batch * self._limit  # lights one light texture holds
         try:
-            self.fbo.use()
-            ctx.disable(ctx.BLEND | ctx.DEPTH_TEST | ctx.CULL_FACE)
-            for first in range(0, n, chunk):
-                self._render_chunk(positions[first:first + chunk], out[first:first + chunk], bar)
+            with self.scope():
+                for first in range(0, n, chunk):
+                    self._render_chunk(positions[first:first + chunk], out[first:first + chunk],
+                                       bar)
         finally:
             if bar is not None:
                 bar.close()
-            if previous is not None and previous is not self.fbo:
-                previous.use()
         return out
 
     def _render_chunk(self, positions: np.ndarray, out: np.ndarray, bar) -> None:
@@ -319,8 +306,8 @@ class GLCapture:
                 set_uniform(self.program, "u_batch", start // per)
                 set_uniform(self.program, "u_batch_lights", count)
                 viewport = (0, 0, w, count * h)
-                self.fbo.viewport = viewport
-                self._vao.render(self.ctx.TRIANGLE_STRIP, vertices=4, instances=count)
+                self.draw(self._vao, viewport, self.ctx.TRIANGLE_STRIP, vertices=4,
+                          instances=count, replace=True)  # each batch is read back alone
                 self.fbo.read_into(out[start:start + count], viewport=viewport,
                                    components=self.channels, dtype="f4")
                 if bar is not None:
@@ -328,30 +315,6 @@ class GLCapture:
         finally:
             for tex in lights:
                 tex.release()
-
-    def release(self) -> None:
-        """Free the textures, framebuffer and program objects (and an own context)."""
-        for _, _, tex in getattr(self, "_textures", []):
-            tex.release()
-        self._textures = []
-        for name in ("_vao", "fbo", "_color"):
-            obj = getattr(self, name, None)
-            if obj is not None and self.ctx is not None:
-                if name == "fbo" and self.ctx.fbo is obj:
-                    self.ctx.detect_framebuffer(0).use()
-                obj.release()
-                setattr(self, name, None)
-        if self._own_ctx and self.ctx is not None:
-            self.ctx.release()
-            self.ctx = None
-
-    def __enter__(self) -> GLCapture:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.release()
-
-
 
 def _progress(total: int, enabled: bool):
     if not enabled:

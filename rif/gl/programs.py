@@ -1,6 +1,6 @@
 """GLSL sources and programs: ``#include``, ``#define`` specialisation, caches.
 
-Conventions (STYLE, shaders):
+Conventions (docs/design.md, "Shaders"):
 
 - Every file under ``shaders/`` is GLSL 330 core. A program file (``*.vert``,
   ``*.frag``) has ``#version 330 core`` on line 1; an include (``include/*.glsl``)
@@ -39,6 +39,7 @@ _DEFINE = re.compile(r"^\s*#\s*define\s+([A-Z][A-Z0-9_]*)\s+([A-Za-z0-9_.+-]+)\s
 _VALUE = re.compile(r"^[A-Za-z0-9_.+-]+$")
 _MESSAGE_SOURCE = re.compile(r"(?m)^(\d+):(\d+)\(")
 _INTEGER = re.compile(r"^[+-]?\d+$")
+_UNIFORM = re.compile(r"(?m)^\s*uniform\s+\w+\s+(\w+)")
 LINE_BLOCK = 10000  # line numbers of file N are N * LINE_BLOCK + line
 
 
@@ -200,9 +201,12 @@ def build_program(
     vs_text = specialise(vs, {k: v for k, v in defines.items() if k in vs.defaults})
     fs_text = specialise(fs, {k: v for k, v in defines.items() if k in fs.defaults})
     try:
-        return ctx.program(vertex_shader=vs_text, fragment_shader=fs_text)
+        program = ctx.program(vertex_shader=vs_text, fragment_shader=fs_text)
     except Exception as exc:
         raise ShaderError(_readable(str(exc), vs, fs, defines)) from None
+    program.extra = {"name": f"{vs.name} + {fs.name}",
+                     "uniforms": declared_uniforms(vs_text) | declared_uniforms(fs_text)}
+    return program
 
 
 def _readable(log: str, vs: ShaderSource, fs: ShaderSource, defines: Mapping) -> str:
@@ -224,7 +228,35 @@ def _where(files: tuple[str, ...], line: int) -> str:
     return f"{files[number] if number < len(files) else f'source {number}'}:{line}"
 
 
-def set_uniform(prog, name: str, value) -> None:
-    """Set a uniform the compiler kept (one a variant does not read is optimised out)."""
+def declared_uniforms(text: str) -> frozenset[str]:
+    """The names of every ``uniform`` declared in GLSL ``text``, in any ``#if`` branch."""
+    return frozenset(_UNIFORM.findall(text))
+
+
+def _active(prog, name: str) -> bool:
+    """Whether ``prog`` has uniform ``name`` active; an error if its sources do not
+    declare it (a misspelt name must not be silently dropped). A declared uniform the
+    compiler optimised out (a variant that does not read it) is inactive."""
     if name in prog:
+        return True
+    extra = prog.extra if isinstance(prog.extra, dict) else {}
+    if name not in extra.get("uniforms", ()):
+        raise ShaderError(f"{extra.get('name', 'the program')} declares no uniform {name!r}")
+    return False
+
+
+def set_uniform(prog, name: str, value) -> None:
+    """Set uniform ``name``; skipped when a variant does not read it (optimised out).
+
+    Raises
+    ------
+    ShaderError : the program's sources do not declare ``name``.
+    """
+    if _active(prog, name):
         prog[name].value = value
+
+
+def write_uniform(prog, name: str, data: bytes) -> None:
+    """Write the raw bytes of uniform ``name`` (arrays, matrices), as :func:`set_uniform`."""
+    if _active(prog, name):
+        prog[name].write(data)

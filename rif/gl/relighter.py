@@ -24,9 +24,10 @@ import numpy as np
 from rif.errors import InputError
 from rif.core.field import Field
 from rif.core.layers import LayeredDepth, pixel_geometry
-from rif.core.lights import DirectionalLight, Light, LightError, PointLight, intensity_for_channels
+from rif.core.lights import NEEDS_DEPTH, Light, LightError, needs_depth
 from rif.core.relight import POLICIES, Relit
-from rif.gl.programs import get_program, set_uniform
+from rif.gl.passes import GLPass, light_bucket, light_uniforms
+from rif.gl.programs import set_uniform, write_uniform
 from rif.gl.textures import (
     PRECISIONS, DepthTextures, upload_exact_depth, upload_field, upload_layered_depth,
 )
@@ -36,51 +37,10 @@ if TYPE_CHECKING:
 
 VARIANTS = ("hardware", "exact")
 DEPTH_MODES = {"none": 0, "layers": 1, "exact": 2}  # the shader's DEPTH_MODE
-LIGHT_BATCH = 256  # lights per draw: 2 vec4 each, within GL 3.3's 1024 fragment uniform vectors
 VERTEX, FRAGMENT = "fullscreen.vert", "relight.frag"
 
 
-def needs_depth(light: Light) -> bool:
-    """Whether a light is off the qr plane or directional (relit from depth)."""
-    return not (isinstance(light, PointLight) and light.on_plane)
-
-
-def light_uniforms(lights: Sequence[Light], channels: int, offplane: bool = False
-                   ) -> tuple[np.ndarray, np.ndarray]:
-    """The ``u_light_position`` / ``u_light_intensity`` arrays of ``lights``.
-
-    Returns float32 ``(n, 4)`` homogeneous positions (``w = 1`` point at ``(q, r, z)``,
-    ``w = 0`` directional, ``xyz`` the unit direction towards the light) and float32
-    ``(n, 3)`` RGB intensities (a scalar repeated).
-
-    Raises
-    ------
-    LightError : with ``offplane`` False, a light that is not on the qr plane (there is
-        no depth to relight it from); an RGB intensity on a one-channel field.
-    """
-    position = np.zeros((len(lights), 4), np.float32)
-    intensity = np.zeros((len(lights), 3), np.float32)
-    for n, light in enumerate(lights):
-        if needs_depth(light) and not offplane:
-            raise LightError(
-                f"{light!r} is not on the qr plane: off-plane and directional lights need "
-                "depth (a program compiled with DEPTH_MODE != 0)"
-            )
-        if isinstance(light, DirectionalLight):
-            position[n] = (*light.direction, 0.0)
-        else:
-            position[n] = (*light.position, 1.0)
-        power = intensity_for_channels(light, channels)
-        intensity[n] = np.resize(power, 3)
-    return position, intensity
-
-
-def _bucket(n: int) -> int:
-    """The uniform array size compiled for ``n`` lights: the next power of two."""
-    return 1 << (min(max(n, 1), LIGHT_BATCH) - 1).bit_length()
-
-
-class GLRelighter:
+class GLRelighter(GLPass):
     """Relight a field with GLSL on an OpenGL 3.3 context.
 
     Parameters
@@ -112,16 +72,16 @@ class GLRelighter:
             raise InputError(f"GL variant must be one of {VARIANTS}, not {variant!r}")
         if precision not in PRECISIONS:
             raise InputError(f"GL precision must be one of {tuple(PRECISIONS)}, not {precision!r}")
-        self._own_ctx = ctx is None
-        if ctx is None:
-            from rif.gl.context import create_context
-
-            ctx = create_context()
-        self.ctx = ctx
+        super().__init__(ctx)
+        ctx = self.ctx
+        self.chunks: list = []
+        self._depth: DepthTextures | None = None  # uploaded on first need
+        self._depth_of: object = None  # the source it was uploaded from
         self.field, self.precision, self.variant = field, precision, variant
         h, w, c = field.shape
         limit = min(int(ctx.info["GL_MAX_TEXTURE_SIZE"]), *ctx.info["GL_MAX_VIEWPORT_DIMS"])
         if w > limit or h > limit:
+            self.release()
             raise InputError(
                 f"the field's {w}x{h} pixels exceed this GL's largest framebuffer ({limit}); "
                 "use --backend numpy"
@@ -131,19 +91,12 @@ class GLRelighter:
             ctx, field, precision=precision, filtered=variant == "hardware",
             max_texture_size=max_texture_size, byte_budget=byte_budget,
         )
-        self._mask = None
-        if field.mask is not None:
-            m = np.ascontiguousarray(field.mask, dtype=np.uint8) * np.uint8(255)  # unorm 1.0
-            self._mask = ctx.texture((w, h), 1, m.tobytes(), dtype="f1")
-            self._mask.filter = (ctx.NEAREST, ctx.NEAREST)
+        for chunk in self.chunks:
+            self.keep(chunk.texture)
+        self._mask = self.mask_texture(field.mask)
         self._components = 2 if c == 1 else 4
-        self.output_texture = ctx.texture((w, h), self._components, dtype="f4")
-        self.output_texture.filter = (ctx.NEAREST, ctx.NEAREST)
-        self.fbo = ctx.framebuffer(color_attachments=[self.output_texture])
-        self._vaos: dict = {}
+        self.target((w, h), self._components)
         self._depth_source = depth
-        self._depth: DepthTextures | None = None  # uploaded on first need
-        self._depth_of: object = None  # the source it was uploaded from
         self.depth_bytes = 0  # bytes of depth ever uploaded (0 for on-plane light sets)
 
     # -- drawing ---------------------------------------------------------------------
@@ -153,14 +106,12 @@ class GLRelighter:
         defines = {
             "DEPTH_MODE": DEPTH_MODES[depth_mode],
             "CHANNELS": self.channels,
-            "MAX_LIGHTS": _bucket(lights),
+            "MAX_LIGHTS": light_bucket(lights),
             "POLICY_ZERO": int(policy == "zero"),
             "VARIANT_EXACT": int(self.variant == "exact"),
             "HAS_MASK": int(self._mask is not None),
         }
-        prog = get_program(self.ctx, VERTEX, FRAGMENT, defines)
-        if prog not in self._vaos:
-            self._vaos[prog] = self.ctx.vertex_array(prog, [])
+        prog, vao = self.program_for(VERTEX, FRAGMENT, defines)
         # Programs are shared by every relighter on the context: set this field's
         # uniforms on every draw, not once.
         grid = self.field.grid
@@ -172,13 +123,12 @@ class GLRelighter:
         set_uniform(prog, "u_mask", 1)
         if depth_mode != "none":
             self._set_depth_uniforms(prog)
-        return prog, self._vaos[prog]
+        return prog, vao
 
     def _set_depth_uniforms(self, prog) -> None:
         cam = self.field.camera
         rays = cam.R @ np.linalg.inv(cam.K)  # pixel (u, v, 1) -> world ray, as Camera.rays
-        if "u_ray_matrix" in prog:
-            prog["u_ray_matrix"].write(np.ascontiguousarray(rays.T, np.float32).tobytes())
+        write_uniform(prog, "u_ray_matrix", np.ascontiguousarray(rays.T, np.float32).tobytes())
         set_uniform(prog, "u_camera_centre", tuple(float(x) for x in cam.C))
         set_uniform(prog, "u_depth", 2)
         set_uniform(prog, "u_depth_layer", 2)
@@ -202,9 +152,7 @@ class GLRelighter:
         source = depth if depth is not None else (
             self._depth_source if self._depth_source is not None else self.field.depth)
         if source is None:
-            raise LightError(
-                "lights not on the qr plane: off-plane and directional lights need depth, and "
-                "the field has none (give a depth map, --depth, or recover one with `rif depth`)")
+            raise LightError(NEEDS_DEPTH)
         if self._depth is not None and source is self._depth_of:
             return self._depth
         if isinstance(source, LayeredDepth):
@@ -235,8 +183,8 @@ class GLRelighter:
         ``depth`` overrides the relighter's depth for off-plane and directional lights
         (see the class); a light set of on-plane lights uses (and uploads) none.
 
-        Sets blending (off, or ``ONE, ONE`` add for the later draws of a tile), turns
-        depth test and face culling off, and rebinds the framebuffer bound before.
+        GL state is scoped (``rif.gl.passes.GLPass.scope``): the framebuffer and the
+        capabilities bound before are restored.
 
         Raises
         ------
@@ -245,55 +193,17 @@ class GLRelighter:
         """
         if policy not in POLICIES:
             raise ValueError(f"out-of-grid policy must be one of {POLICIES}, not {policy!r}")
-        offplane = any(needs_depth(x) for x in lights)
-        position, intensity = light_uniforms(lights, self.channels, offplane=offplane)
+        offplane = needs_depth(lights)
+        position, intensity = light_uniforms(lights, self.channels)
         textures = self._ensure_depth(depth) if offplane else None
         prog, vao = self._program(len(lights), policy, textures.mode if textures else "none")
-        size = prog["u_light_position"].array_length if "u_light_position" in prog else 1
-        starts = range(0, max(len(lights), 1), size)
-        ctx = self.ctx
-        previous = ctx.fbo
-        self.fbo.use()
-        if self._mask is not None:
-            self._mask.use(1)
+        bound = [(self._mask, 1)]
         if textures is not None:
-            textures.depth.use(2)
-            if textures.table is not None:
-                textures.table.use(3)
-        ctx.disable(ctx.BLEND | ctx.DEPTH_TEST | ctx.CULL_FACE)
-        ctx.blend_func = ctx.ONE, ctx.ONE
-        ctx.blend_equation = ctx.FUNC_ADD
-        drawn_tiles: set[tuple[int, int]] = set()
-        for start in starts:
-            self._write_lights(prog, position[start:start + size], intensity[start:start + size])
-            for chunk in self.chunks:
-                p = chunk.plan
-                tile = (p.x0, p.y0)
-                if tile in drawn_tiles:  # later draws of a tile add to the first
-                    ctx.enable(ctx.BLEND)
-                else:
-                    ctx.disable(ctx.BLEND)
-                    drawn_tiles.add(tile)
-                self._bind_chunk(prog, chunk)
-                self.fbo.viewport = (p.x0, p.y0, p.width, p.height)
-                vao.render(ctx.TRIANGLES, vertices=3)
-        ctx.disable(ctx.BLEND)
-        h, w, _ = self.field.shape
-        self.fbo.viewport = (0, 0, w, h)
-        if previous is not None and previous is not self.fbo:
-            previous.use()  # leave a window's framebuffer bound as it was
-
-    def _write_lights(self, prog, position: np.ndarray, intensity: np.ndarray) -> None:
-        set_uniform(prog, "u_light_count", len(position))
-        if "u_light_position" not in prog:  # a program that reads no light
-            return
-        size = prog["u_light_position"].array_length
-        pad = np.zeros((size, 4), np.float32)
-        pad[: len(position)] = position
-        prog["u_light_position"].write(pad.tobytes())
-        pad = np.zeros((size, 3), np.float32)
-        pad[: len(intensity)] = intensity
-        prog["u_light_intensity"].write(pad.tobytes())
+            bound += [(textures.depth, 2), (textures.table, 3)]
+        tiles = [((c.plan.x0, c.plan.y0, c.plan.width, c.plan.height),
+                  lambda c=c: self._bind_chunk(prog, c)) for c in self.chunks]
+        with self.scope(bound):
+            self.draw_lights(prog, vao, position, intensity, tiles)
 
     def _bind_chunk(self, prog, chunk) -> None:
         p = chunk.plan
@@ -323,33 +233,13 @@ class GLRelighter:
         """
         self.render(lights, policy, depth)
         h, w, c = self.field.shape
-        raw = self.fbo.read(viewport=(0, 0, w, h), components=self._components, dtype="f4")
-        out = np.frombuffer(raw, np.float32).reshape(h, w, self._components)
+        out = self.read((0, 0, w, h), self._components)
         return Relit(out[..., :c].copy(), out[..., c] == 0.0)
 
     def release(self) -> None:
         """Free the textures and framebuffer (and the context, if this relighter made it)."""
-        for chunk in self.chunks:
-            chunk.texture.release()
-        self.chunks = []
-        for vao in self._vaos.values():
-            vao.release()
-        self._vaos = {}
-        if self._mask is not None:
-            self._mask.release()
         if self._depth is not None:
             self._depth.release()
             self._depth = self._depth_of = None
-        if self.ctx.fbo is self.fbo:  # never leave a deleted framebuffer bound
-            self.ctx.detect_framebuffer(0).use()
-        self.fbo.release()
-        self.output_texture.release()
-        if self._own_ctx:
-            self.ctx.release()
-
-    def __enter__(self) -> GLRelighter:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.release()
-
+        self.chunks = []
+        super().release()

@@ -153,13 +153,13 @@ def test_onplane_light_sets_run_the_onplane_program_and_upload_no_depth(gl_ctx):
 def test_split_field_relights_offplane_lights_like_the_whole(gl_ctx, variant, monkeypatch):
     """Pixel tiles and light chunks (rif.gl.textures) and several light batches: the
     depth textures cover the whole framebuffer and every tile reads its own pixels."""
-    from rif.gl import relighter as gl_relighter
+    from rif.gl import passes as gl_passes
 
     rng = fresh_rng(f"gl-offplane-split-{variant}")
     field, desc = _random_depth_field(rng, least=5, pixels=9)  # over the size 8 below
     lights = random_offplane_lights(rng, field, 3, 2, 1, between=True)
     renderer = gl_ctx.info["GL_RENDERER"]
-    monkeypatch.setattr(gl_relighter, "LIGHT_BATCH", 2)
+    monkeypatch.setattr(gl_passes, "LIGHT_BATCH", 2)
     with GLRelighter(field, ctx=gl_ctx, variant=variant, max_texture_size=8) as split:
         assert len({(x.plan.x0, x.plan.y0) for x in split.chunks}) > 1, "pixel tiles"
         assert len({(x.plan.i0, x.plan.j0) for x in split.chunks}) > 1, "light chunks"

@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 
 import rif
-from rif.gl import relighter as gl_relighter
+from rif.gl import passes as gl_passes
 from rif.gl.relighter import GLRelighter
 from rif.gl.textures import storage_exponent
 from rif.core.lights import DirectionalLight, LightError, PointLight
@@ -175,7 +175,7 @@ def test_split_render_equals_unsplit(gl_ctx, variant, monkeypatch):
     with GLRelighter(field, ctx=gl_ctx, variant=variant) as whole:
         full, full_one = whole.relight(lights), whole.relight(one)
         assert len(whole.chunks) == 1
-    monkeypatch.setattr(gl_relighter, "LIGHT_BATCH", 4)  # and several light batches
+    monkeypatch.setattr(gl_passes, "LIGHT_BATCH", 4)  # and several light batches
     with GLRelighter(field, ctx=gl_ctx, variant=variant, max_texture_size=4,
                      byte_budget=3 * 3 * 4 * 12) as split:
         assert len({(c.plan.x0, c.plan.y0) for c in split.chunks}) > 1, "pixel tiles"
