@@ -53,9 +53,9 @@ from rif.core.lights import DirectionalLight, PointLight
 from rif.scenes.scene import list_presets, load_scene
 from rif.scenes.truth import synthesize
 
-from tests.gl.test_gl_relight import (
-    ARITH_ULPS, EPS32, GRID_ULPS, HALF_SUBNORMAL_ROUNDING, HALF_UNIT_ROUNDOFF,
-    HW_COORD_ULPS, QUANTISED_WEIGHT, SOFTWARE_RENDERERS,
+from rif.gl.error_model import (
+    ARITH_ULPS, EPS32, FLUSH_TINY, GRID_ULPS, HALF_SUBNORMAL_ROUNDING, HALF_UNIT_ROUNDOFF,
+    filter_weight_error,
 )
 
 RAY_ULPS = 16  # 5 (rounded M, 3-term products) + 8.5 (norm, sqrt, division), rounded up
@@ -63,10 +63,9 @@ EXACT_DEPTH_ULPS = 1  # the R32F depth texture rounds a once
 LAYER_ULPS = 16  # a_hat (1), kappa: 2 products, a sum, a division, sqrt (~8), /kappa, -C_z, /c
 POINT_ULPS = 3  # A = C + a V: C rounded, the product, the sum
 DIV_ULPS = 3  # GLSL division: 2.5 ulp
-# GPUs (llvmpipe too) may flush float32 subnormals to zero: a stored sample or an
-# interpolation step (3 of them) below 2^-126, then the product with gain * intensity
-# and the running sum, each lose at most this.
-FLUSH_TINY = 2.0**-126
+# FLUSH_TINY (rif.gl.error_model): GPUs (llvmpipe too) may flush float32 subnormals to
+# zero: a stored sample or an interpolation step (3 of them) below 2^-126, then the
+# product with gain * intensity and the running sum, each lose at most this.
 
 
 @dataclass(frozen=True)
@@ -166,10 +165,7 @@ def _onplane_error(field, q, r, d_q, d_r, top, spread, variant, precision, rende
     err = ARITH_ULPS * EPS32 * top
     if variant == "hardware":
         h, w, _ = field.shape
-        if any(name in renderer for name in SOFTWARE_RENDERERS):
-            err = err + spread * HW_COORD_ULPS * EPS32 * (w + h + g.count)
-        else:
-            err = err + spread * 3 * QUANTISED_WEIGHT
+        err = err + spread * filter_weight_error(renderer, w, h, g.count)
     if precision == "half":
         scale = 2.0 ** -storage_exponent(field.samples, "half")
         err = err + top * HALF_UNIT_ROUNDOFF + HALF_SUBNORMAL_ROUNDING * scale

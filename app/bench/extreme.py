@@ -16,11 +16,12 @@ Stated errors (greylevels of ``I_max`` unless said):
   (``B1 = max d^3 |grad_qr Phi|``, App. D), so bilinear interpolation errs by at most
   ``(dq + dr) B1 / z_min^3`` (each sample is within that of the value at the light);
 - a light exactly on a sample: the sample itself (NumPy and GL exact float bit-exact);
-  GL storage and filtering add ``STORAGE_ULPS`` float32 roundings, ``2^-11`` for half, and
+  GL storage and filtering add ``ARITH_ULPS`` float32 roundings, ``2^-11`` for half, and
   on software renderers ``HW_COORD_ULPS * 2^-24 * (W + H + N)`` for the normalised texel
-  coordinate of the hardware filter (``tests/test_gl_relight.py`` derives both), of the
-  largest sample ``S``; real GPUs quantise filter weights to ``2^-9`` (3 of them); GL may
-  flush float32 subnormal samples to zero (``FLUSHED``, absolute).
+  coordinate of the hardware filter, of the largest sample ``S``; real GPUs quantise
+  filter weights to ``2^-9`` (3 of them); GL may flush float32 subnormal samples to zero
+  (``FLUSH_TINY``, absolute). The terms are ``rif.gl.error_model``'s, which the tests
+  use too.
 """
 
 from __future__ import annotations
@@ -36,14 +37,10 @@ from rif.errors import InputError
 from rif.core.field import Camera, Field, LightGrid
 from rif.core.lights import PointLight
 from rif.core.metrics import DEFAULT_TOLERANCE, greylevel_error
+from rif.gl.error_model import (
+    ARITH_ULPS, EPS32, FLUSH_TINY, HALF_UNIT_ROUNDOFF, filter_weight_error,
+)
 
-EPS32 = 2.0**-24  # float32 unit roundoff
-HALF_UNIT_ROUNDOFF = 2.0**-11  # float16: 10 fraction bits
-STORAGE_ULPS = 8  # GL: mix chain, intensity and storage-scale products (tests/test_gl_relight)
-HW_COORD_ULPS = 5  # llvmpipe: normalised texel coordinate roundings (tests/test_gl_relight)
-QUANTISED_WEIGHT = 2.0**-9  # real GPUs: 8 fractional filter-weight bits
-SOFTWARE_RENDERERS = ("llvmpipe", "softpipe")
-FLUSHED = float(np.finfo(np.float32).tiny)  # GL may flush float32 subnormals to 0 (llvmpipe)
 FD_REL = 0.01  # finite-difference second derivative: h^2 Phi''''/12 is ~1e-3 of Phi'' here
 GL_METHODS = (("hardware", "float"), ("hardware", "half"), ("exact", "float"), ("exact", "half"))
 
@@ -318,12 +315,10 @@ def _relighters(field_: Field, ctx):
     for variant, precision in GL_METHODS:
         gl = GLRelighter(field_, ctx=ctx, variant=variant, precision=precision)
         made.append(gl)
-        rel = STORAGE_ULPS * EPS32 + (HALF_UNIT_ROUNDOFF if precision == "half" else 0.0)
+        rel = ARITH_ULPS * EPS32 + (HALF_UNIT_ROUNDOFF if precision == "half" else 0.0)
         if variant == "hardware":
-            soft = any(s in renderer for s in SOFTWARE_RENDERERS)
-            rel += (HW_COORD_ULPS * EPS32 * (w + h + field_.grid.count) if soft
-                    else 3 * QUANTISED_WEIGHT)
-        rel += FLUSHED / max(float(np.abs(field_.samples).max()), FLUSHED)
+            rel += filter_weight_error(renderer, w, h, field_.grid.count)
+        rel += FLUSH_TINY / max(float(np.abs(field_.samples).max()), FLUSH_TINY)
         out.append((f"gl-{variant}-{precision}",
                     lambda ls, p, gl=gl: gl.relight(ls, policy=p), rel))
     return out, made
@@ -430,10 +425,9 @@ def beyond_half(rng=0, ctx=None, scales: tuple[float, ...] = (1e6, 1e30)) -> Cas
                 f["gl_storage_scale"] = gl.storage_scale
             f["gl_finite"] = bool(np.isfinite(got).all())
             f["gl_error_over_S"] = float(np.abs(got - want).max() / np.abs(s).max())
-            soft = any(x in ctx.info["GL_RENDERER"] for x in SOFTWARE_RENDERERS)
             h, w, _ = fld.shape
-            stated = HALF_UNIT_ROUNDOFF + STORAGE_ULPS * EPS32 + (
-                HW_COORD_ULPS * EPS32 * (w + h + fld.grid.count) if soft else 3 * QUANTISED_WEIGHT)
+            stated = HALF_UNIT_ROUNDOFF + ARITH_ULPS * EPS32 + filter_weight_error(
+                ctx.info["GL_RENDERER"], w, h, fld.grid.count)
             f["gl_stated"] = stated
             ok &= f["gl_finite"] and f["gl_error_over_S"] <= stated
         figs[f"{scale:g}"] = f
@@ -453,57 +447,24 @@ def beyond_half(rng=0, ctx=None, scales: tuple[float, ...] = (1e6, 1e30)) -> Cas
 
 
 def nonfinite_input(ctx=None) -> list[Case]:
-    """NaN/Inf in a field: where it is rejected (files, half textures) and where not."""
-    from rif.io.fieldfile import write_field
-    from rif.core.relight import relight
-
+    """NaN/Inf in a field: ``rif.Field`` refuses non-finite samples, so neither a file
+    nor a texture nor a relight ever sees one (``ctx`` is accepted for the shared
+    signature of the cases)."""
     _, _, base = small_field(n=4)
     s = base.samples.copy()
     s[1, 2, 5, 7, 0] = np.nan
     s[2, 1, 6, 9, 0] = np.inf
     try:
-        bad = replace(base, samples=s)
-    except InputError as exc:  # rif.Field itself refuses them
+        replace(base, samples=s)
+    except InputError as exc:
         return [Case("NaN/Inf in a field (files, textures, rif.Field)",
                      "NaN spreads through interpolation and superposition; inf in half storage",
                      "rif.Field refuses non-finite samples", "refused by rif.Field", "rejected",
                      True, {"rejected": {"field": str(exc)}, "rejected_by_field": True})]
-    rejected = {}
-    with tempfile.TemporaryDirectory() as tmp:
-        for precision in ("float", "half"):
-            try:
-                write_field(Path(tmp) / f"bad_{precision}.exr", bad, precision=precision)
-                rejected[f"write_field_{precision}"] = None
-            except InputError as exc:
-                rejected[f"write_field_{precision}"] = str(exc)
-    if ctx is not None:
-        from rif.gl.relighter import GLRelighter
-
-        try:
-            GLRelighter(bad, ctx=ctx, precision="half").release()
-            rejected["gl_half_upload"] = None
-        except InputError as exc:
-            rejected["gl_half_upload"] = str(exc)
-    g = base.grid
-    light = [PointLight((g.q0 + 1.5 * g.dq, g.r0 + 1.5 * g.dr, 0.0))]
-    img = relight(bad, light).image
-    nonfinite = int(np.count_nonzero(~np.isfinite(img)))
-    all_rejected = all(v is not None for v in rejected.values())
-    return [
-        Case("NaN/Inf in a field file or a half texture",
-             "NaN spreads through interpolation and superposition; inf in half storage",
-             "write_field and read_field refuse (one-line error, exit 2 in the CLI); half "
-             "textures refuse to scale non-finite samples",
-             "refused by " + ", ".join(k for k, v in rejected.items() if v is not None),
-             "rejected", all_rejected, {"rejected": rejected}),
-        Case("NaN/Inf in an in-memory Field (API)",
-             "as above, through rif.Field(...) directly",
-             "not checked: rif.Field and relight accept non-finite samples",
-             f"{nonfinite} of {img.shape[0] * img.shape[1]} relit pixels non-finite under one "
-             "light next to the bad samples",
-             "should be rejected (see the report notes)", nonfinite == 0,
-             {"nonfinite_pixels": nonfinite, "rejected_by_field": False}),
-    ]
+    return [Case("NaN/Inf in a field (files, textures, rif.Field)",
+                 "NaN spreads through interpolation and superposition; inf in half storage",
+                 "rif.Field accepted non-finite samples", "accepted", "rejected", False,
+                 {"rejected_by_field": False})]
 
 
 def run_cases(ctx=None, seed: int = 2002) -> list[dict]:

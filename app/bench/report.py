@@ -35,7 +35,6 @@ command shares its helpers with ``rif bench gpu``.
 
 from __future__ import annotations
 
-import inspect
 import math
 import os
 import sys
@@ -174,8 +173,6 @@ class RifRunner(Runner):
             self.sample_bytes = 2 if self.precision == "half" else 4
             self.gl = GLRelighter(field_, ctx=ctx, precision=self.precision,
                                   variant=self.variant)
-            render = inspect.signature(self.gl.render).parameters
-            self._render_depth = "depth" in render
 
     def relit(self, lights, depth):
         if self.gl is None:
@@ -192,13 +189,7 @@ class RifRunner(Runner):
         if self.gl is None:
             self.relit(lights, depth)
             return
-        needs = needs_depth(lights)
-        if needs and self._render_depth:
-            self.gl.render(lights, POLICY, depth=depth)
-        elif needs:  # a render() without depth: time the whole relight (readback included)
-            self.gl.relight(lights, policy=POLICY, depth=depth)
-        else:
-            self.gl.render(lights, POLICY)
+        self.gl.render(lights, POLICY, depth=depth if needs_depth(lights) else None)
         self.gl.ctx.finish()
 
     def storage_bytes(self, depth_bytes):

@@ -7,10 +7,10 @@ the image's top). On-plane lights are drawn by ``GLRelighter.render`` into its o
 framebuffer: the field was uploaded once, a change of lights writes only uniforms,
 and nothing is read back. While one light of several is dragged only that light is
 drawn; the others' sum, drawn once, waits in :attr:`held` for the display to add.
-Lights the GL relighter refuses (a ``LightError``: today off-plane and directional
-lights, which need depth) fall back to
-``rif.core.relight.NumpyRelighter`` with the result uploaded, and ``note`` says so;
-``backend="numpy"`` always does that.
+Off-plane and directional lights are drawn the same way, from the field's depth. A
+light set the GL relighter refuses (a ``LightError``: say, lights that need depth on a
+field without it) falls back to ``rif.core.relight.NumpyRelighter`` with the result
+uploaded, and ``note`` says so; ``backend="numpy"`` always does that.
 """
 
 from __future__ import annotations
@@ -23,13 +23,10 @@ import numpy as np
 from rif.core.field import Field
 from rif.core.lights import Light, LightError
 from rif.core.relight import NumpyRelighter, Relit
+from rif.gl.error_model import is_software_renderer
 
 BACKENDS = ("gl", "numpy")
 VARIANTS = ("auto", "hardware", "exact")
-# Software rasterisers, on which the texelFetch ("exact") variant is the faster one:
-# llvmpipe filters in software, so a hardware-filtered fetch costs more than the four
-# texelFetch it replaces (rif.gl.textures: 6.0 vs 8.3 ms per 512x512 light, float).
-SOFTWARE_RENDERERS = ("llvmpipe", "softpipe", "swrast", "software rasterizer")
 
 
 def choose_variant(variant: str, renderer: str) -> str:
@@ -38,8 +35,10 @@ def choose_variant(variant: str, renderer: str) -> str:
         raise ValueError(f"variant must be one of {VARIANTS}, not {variant!r}")
     if variant != "auto":
         return variant
-    soft = any(name in renderer.lower() for name in SOFTWARE_RENDERERS)
-    return "exact" if soft else "hardware"
+    # On a software rasteriser the texelFetch ("exact") variant is the faster one: a
+    # hardware-filtered fetch costs more than the four texelFetch it replaces
+    # (rif.gl.textures: 6.0 vs 8.3 ms per 512x512 light, float).
+    return "exact" if is_software_renderer(renderer) else "hardware"
 
 
 class RelitSource:
@@ -85,8 +84,8 @@ class RelitSource:
         if self.gl is not None:
             try:
                 self._gl_update(lights, policy, keys)
-            except LightError as exc:  # a light the GL shaders cannot relight (yet)
-                reason = " ".join(str(exc).split()).rpartition("; ")[2]
+            except LightError as exc:  # a light set the GL relighter refuses
+                reason = " ".join(str(exc).split())
                 self.note = f"NumPy relighting (the GL path refused: {reason})"
                 self.held, self._held_key, self._keys = None, None, None
             else:

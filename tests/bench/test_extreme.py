@@ -6,6 +6,7 @@ derives. The off-plane extremes are in ``tests/test_extreme_offplane.py``.
 """
 
 from app.bench import extreme
+from rif.gl.error_model import FLUSH_TINY
 
 from tests.helpers import fresh_rng
 
@@ -59,7 +60,7 @@ def test_light_on_a_sample_on_the_edge_and_outside(gl_ctx):
     assert len(dev) == 6  # NumPy float64/float32, GL hardware/exact x half/float
     assert dev["numpy-float64"] == 0 and dev["numpy-float32"] == 0  # bit-exact
     # texelFetch + lerp_exact: exact, but for subnormal samples the GL may flush to zero
-    assert dev["gl-exact-float"] * on.figures["S"] <= extreme.FLUSHED
+    assert dev["gl-exact-float"] * on.figures["S"] <= FLUSH_TINY
     for case in (on, edge, outside):
         print(case.case, case.measured)
         assert case.ok, case.figures
@@ -81,15 +82,6 @@ def test_values_beyond_half_range_are_scaled_not_inf(gl_ctx):
 
 def test_nonfinite_samples(gl_ctx):
     cases = extreme.nonfinite_input(gl_ctx)
-    if cases[-1].figures["rejected_by_field"]:  # rif.Field refuses them: nothing gets further
-        assert len(cases) == 1 and cases[0].ok
-        return
-    files, memory = cases
-    rejected = files.figures["rejected"]
-    assert set(rejected) == {"write_field_float", "write_field_half", "gl_half_upload"}
-    assert all(rejected.values()), rejected
-    assert "NaN" in rejected["write_field_float"] and "NaN" in rejected["gl_half_upload"]
-    # In memory nothing rejects them yet (see the report); the damage stays local: exactly
-    # the two pixels whose four samples around the light hold the NaN and the Inf.
-    assert memory.figures["nonfinite_pixels"] == 2
-    assert not memory.ok
+    assert len(cases) == 1 and cases[0].ok, cases[0].figures
+    assert cases[0].figures["rejected_by_field"]
+    assert "NaN" in cases[0].figures["rejected"]["field"]

@@ -28,6 +28,9 @@ import pytest
 import rif
 from rif.gl import passes as gl_passes
 from rif.gl.relighter import GLRelighter
+from rif.gl.error_model import (
+    ARITH_ULPS, EPS32, GRID_ULPS, HALF_SUBNORMAL_ROUNDING, HALF_UNIT_ROUNDOFF, filter_weight_error,
+)
 from rif.gl.textures import storage_exponent
 from rif.core.lights import DirectionalLight, LightError, PointLight
 from rif.core.relight import relight
@@ -36,14 +39,6 @@ from rif.scenes.truth import synthesize
 
 from tests.helpers import fresh_rng, random_field
 
-EPS32 = 2.0**-24  # float32 unit roundoff
-GRID_ULPS = 9 + 16  # rounding of f = (q - q0) / dq, plus the shader's snap slack
-ARITH_ULPS = 8  # mix chain, intensity and storage-scale products
-HW_COORD_ULPS = 5  # normalised texel coordinate: sum, reciprocal, product, sampler scale/offset
-QUANTISED_WEIGHT = 2.0**-9  # GPUs with 8 fractional filter-weight bits, rounded
-HALF_UNIT_ROUNDOFF = 2.0**-11  # float16 has 10 fraction bits
-HALF_SUBNORMAL_ROUNDING = 2.0**-25  # half of float16's smallest step 2^-24
-SOFTWARE_RENDERERS = ("llvmpipe", "softpipe")  # filter in float32, unquantised
 
 
 def tolerance(field: rif.Field, lights, variant: str, precision: str, renderer: str) -> float:
@@ -52,10 +47,7 @@ def tolerance(field: rif.Field, lights, variant: str, precision: str, renderer: 
     top, spread = float(np.max(np.abs(s))), float(s.max() - s.min())
     g = field.grid
     h, w, _ = field.shape
-    if any(name in renderer for name in SOFTWARE_RENDERERS):
-        hardware = HW_COORD_ULPS * EPS32 * (w + h + g.count)
-    else:
-        hardware = 3 * QUANTISED_WEIGHT
+    hardware = filter_weight_error(renderer, w, h, g.count)
     total, powers = 0.0, 0.0
     for light in lights:
         power = float(np.max(light.intensity))
