@@ -24,7 +24,8 @@ import numpy as np
 from rif.errors import InputError
 from rif.io.fieldfile import read_field
 from rif.io.images import DISPLAYS, write_image
-from rif.core.layers import DEFAULT_TOLERANCE, LayeredDepth, layer_depth, parse_layers
+from rif.core.layers import LayeredDepth, layer_depth, parse_layers
+from rif.core.metrics import DEFAULT_TOLERANCE
 from rif.core.lights import NEEDS_DEPTH, DirectionalLight, PointLight, needs_depth
 from rif.core.relight import POLICIES, NumpyRelighter
 

@@ -57,29 +57,18 @@ def _check(args) -> None:
 
 
 def _layers(field):
-    """The depth layers the depth mode shows (paper Eq. 6/7, ``rif.recover.depth.candidate_depths``)
-    over the field's depth range (its recorded ``z_range``, else that of its depth map);
-    None for a field without depth or when no table can be made."""
-    import numpy as np
-
+    """The depth layers the depth mode shows: ``rif relight --layers auto``'s table
+    (``rif.core.layers.layer_table``: B0/B1 of the field's scene materials, or
+    Lambertian, at the default tolerance, over the field's own depth); None for a field
+    without depth or when no table can be made."""
+    from rif.core.layers import layer_table
     from rif.errors import InputError
 
     if field.depth is None:
         return None
-    zrange = field.meta.get("z_range")
-    if zrange is None:
-        rays = field.camera.rays()
-        a = np.asarray(field.depth, np.float64)
-        seen = np.isfinite(a) & (a > 0) & (rays[..., 2] > 0)
-        if not seen.any():
-            return None
-        z = field.camera.C[2] + a[seen] * rays[..., 2][seen]
-        zrange = (float(z.min()), float(z.max()))
     try:
-        from rif.recover.depth import candidate_depths
-
-        return candidate_depths(field, "auto", zrange)
-    except (ImportError, InputError, ValueError):  # the mode then shows plain depth
+        return layer_table(field, "auto")
+    except InputError:  # the mode then shows plain depth
         return None
 
 

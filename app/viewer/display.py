@@ -63,7 +63,7 @@ def depth_texels(field: Field, layers=None) -> np.ndarray | None:
     finite range (-1 where nothing is seen) and the depth layer (-1 where none, or
     everywhere when ``layers`` is None); None for a field without depth.
 
-    ``layers`` is a ``rif.recover.depth.DepthLayers``; a pixel's layer is that of the ``z``
+    ``layers`` is a ``rif.core.layers.LayerTable``; a pixel's layer is that of the ``z``
     (distance to the qr plane) of its surface point.
     """
     if field.depth is None:

@@ -65,7 +65,7 @@ class ViewerOptions:
     precision: str = "half"  # the display is 8-bit: half storage is 0.12 greylevel at 255
     variant: str = "auto"
     vsync: bool = True
-    layers: object = None  # rif.recover.depth.DepthLayers shown by the depth mode
+    layers: object = None  # rif.core.layers.LayerTable shown by the depth mode
 
 
 def default_window(field: Field) -> tuple[int, int]:

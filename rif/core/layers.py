@@ -1,4 +1,11 @@
-"""Depth quantised into depth layers for off-plane relighting (paper Sec. 5.1, DESIGN §4).
+"""Depth layers (paper Sec. 5.1): the one module that owns them.
+
+It owns the layer table (:class:`LayerTable`, shared by relighting and depth
+recovery), the two table builders (:func:`eq7_table`, the paper's layers from Eq. (7);
+:func:`even_table`, equal layers), the per-pixel layer-index map (:class:`LayeredDepth`)
+and its conversion back to depth (:func:`representative_depth`), and the one ``auto``
+rule (:func:`auto_layer_table`, used by ``rif relight --layers auto`` and the viewer's
+depth mode alike). The formulas (Eq. (5)-(7), ``kappa``) are ``rif.theory.offplane``'s.
 
 A relight of off-plane or directional lights needs each pixel's depth ``a`` along its
 ray. Depth layers store it in a few bits: a small integer *layer-index map* (uint8,
@@ -6,14 +13,14 @@ uint16 past 254 layers) plus one *layer table* shared by every pixel. Each pixel
 relit from its layer's representative depth, which keeps the off-plane error within
 ``eps`` (Eq. (5), App. E) when the table comes from Eq. (6)/(7).
 
-The table is in *radiometric* depth ``a_hat = kappa(cos phi) z`` (``rif.theory.offplane``), which
+The table is in *radiometric* depth ``a_hat = kappa(cos phi) z`` (``rif.theory.offplane.kappa``), which
 depends on the pixel's ray through ``cos phi = V_z``: one table serves every ray, and
 each pixel converts its layer's representative ``a_hat_rep`` back to distance along its
 own ray, ``z = a_hat_rep / kappa(cos phi)``, ``a = (z - C_z) / cos phi`` (``z = a cos phi + C_z``).
 The shader knows each pixel's ray, so it does the same conversion from the table and
-the index (``shaders/include/offplane.glsl``); :meth:`LayeredDepth.representative_depth`
-is the float64 reference of it. A ``z``-space table (``rif.recover.depth.LayerTable`` with
-``space="z"``, e.g. from ``rif depth``) has ``kappa = 1``.
+the index (``shaders/include/offplane.glsl``); :func:`representative_depth`
+is the float64 reference of it. A ``z``-space table (``space="z"``, e.g. from
+``rif depth``) has ``kappa = 1``.
 
 Modes (``rif relight --layers``):
 
@@ -40,18 +47,18 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from rif.theory.brdf import BRDF, Lambert, parse_brdf
-from rif.recover.depth import LayerTable
-from rif.errors import InputError
 from rif.core.field import Camera, Field
-from rif.theory.offplane import DepthLayerError, depth_layers
+from rif.core.metrics import DEFAULT_TOLERANCE
 from rif.core.relight import depth_along_rays
+from rif.errors import InputError
+from rif.theory.brdf import BRDF, Lambert, parse_brdf
+from rif.theory.offplane import MAX_EQ7_LAYERS, DepthLayerError, depth_layers, eps_tilde, kappa
 
-DEFAULT_TOLERANCE = 16.0  # greylevels: the paper's n_e (Sec. 6)
+SPACES = ("z", "radiometric")
 DEFAULT_BRDF = "lambert"  # rho = 1/pi, the largest energy-conserving Lambertian albedo
 # The most layers a table may have: a uint16 index (65535 is "no depth") and a table
 # texture row far below every GL's GL_MAX_TEXTURE_SIZE; grazing rays need ~1/(4 a_hat_0^2).
@@ -63,6 +70,112 @@ class LayerModeError(InputError):
 
 
 @dataclass(frozen=True, eq=False)
+class LayerTable:
+    """A table of depth layers, shared by every pixel.
+
+    Attributes
+    ----------
+    boundaries : float64 ``(K+1,)``, increasing; layer ``k`` is
+        ``[boundaries[k], boundaries[k+1])``. The last may be ``inf``.
+    representatives : float64 ``(K,)``, the depth each layer stands for.
+    space : ``"z"`` (distance to the qr plane, plane-parallel layers) or
+        ``"radiometric"`` (the paper's ``a_hat = kappa(cos_phi) * z``).
+    eps_tilde, b0, b1 : radiometric coefficients of ``rif.theory.offplane.kappa``.
+    source : how the table was made, for reports.
+    """
+
+    boundaries: np.ndarray
+    representatives: np.ndarray
+    space: str = "z"
+    eps_tilde: float = 1.0
+    b0: float = 0.0
+    b1: float = 0.0
+    source: str = ""
+
+    def __post_init__(self) -> None:
+        bnd = np.asarray(self.boundaries, np.float64)
+        rep = np.asarray(self.representatives, np.float64)
+        if self.space not in SPACES:
+            raise LayerModeError(f"depth layer space must be one of {SPACES}, not {self.space!r}")
+        if bnd.ndim != 1 or bnd.size < 2 or rep.shape != (bnd.size - 1,):
+            raise LayerModeError(f"depth layers need K+1 boundaries and K representatives, not "
+                                 f"{bnd.shape} and {rep.shape}")
+        if not (np.all(np.isfinite(bnd[:-1])) and np.all(np.diff(bnd) > 0) and bnd[0] > 0):
+            raise LayerModeError(f"depth layer boundaries must be > 0 and increasing, "
+                                 f"not {bnd.tolist()}")
+        if not np.all((rep >= bnd[:-1]) & (rep <= bnd[1:]) & np.isfinite(rep)):
+            raise LayerModeError("each depth layer's representative must lie inside its layer")
+        object.__setattr__(self, "boundaries", bnd)
+        object.__setattr__(self, "representatives", rep)
+
+    @property
+    def count(self) -> int:
+        return int(self.representatives.size)
+
+    def scale(self, cos_phi: np.ndarray) -> np.ndarray:
+        """``a_hat / z`` per pixel: 1 for ``z`` layers, ``kappa(cos_phi)`` for radiometric."""
+        if self.space == "z":
+            return np.ones_like(np.asarray(cos_phi, np.float64))
+        return kappa(cos_phi, self.eps_tilde, self.b0, self.b1)
+
+    def layer_of(self, z: np.ndarray, cos_phi: np.ndarray) -> np.ndarray:
+        """The layer holding depth ``z`` (to the qr plane) on a ray, int16; -1 outside."""
+        v = np.asarray(z, np.float64) * self.scale(cos_phi)
+        k = np.searchsorted(self.boundaries, v, side="right") - 1
+        inside = np.isfinite(v) & (k >= 0) & (k < self.count)
+        return np.where(inside, k, -1).astype(np.int16)
+
+    def as_dict(self) -> dict:
+        return {"space": self.space, "count": self.count, "source": self.source,
+                "boundaries": self.boundaries.tolist(),
+                "representatives": self.representatives.tolist(),
+                "eps_tilde": self.eps_tilde, "b0": self.b0, "b1": self.b1}
+
+
+def eq7_table(a_lo: float, a_hi: float, eps: float, b0: float, b1: float, *,
+              max_layers: int = MAX_EQ7_LAYERS, source: str = "") -> LayerTable:
+    """The paper's layers (Eq. (6)/(7)) in radiometric depth, from ``a_lo`` to the layer
+    holding ``a_hi`` (``inf``: until a layer reaches infinity), for tolerance ``eps``
+    (exposure) and B0, B1 (App. D). The last layer may be ``[a_hat_n, inf)``.
+
+    Raises
+    ------
+    DepthLayerError : ``a_lo`` not > 0, or more than ``max_layers`` layers.
+    """
+    start, rep = depth_layers(a_lo, max_layers)
+    end = np.append(start[1:], np.inf)
+    n = max(1, int(np.searchsorted(start, a_hi, side="right")))
+    bnd = np.append(start[:n], end[n - 1])
+    return LayerTable(bnd, rep[:n], "radiometric", eps_tilde(eps), b0, b1, source=source)
+
+
+def even_table(lo: float, hi: float, count: int, space: str = "z", *, eps: float = 0.0,
+               b0: float = 0.0, b1: float = 0.0, source: str = "") -> LayerTable:
+    """``count`` layers of equal thickness over ``[lo, hi]`` (in ``space``), each
+    represented by its midpoint; ``eps``, B0, B1 give a radiometric table its ``kappa``."""
+    bnd = np.linspace(lo, hi, int(count) + 1)
+    coef = (eps_tilde(eps), b0, b1) if space == "radiometric" else (1.0, 0.0, 0.0)
+    return LayerTable(bnd, 0.5 * (bnd[:-1] + bnd[1:]), space, *coef, source=source)
+
+
+def representative_depth(table: LayerTable, layer: np.ndarray, camera: Camera) -> np.ndarray:
+    """Each pixel's layer representative as distance along its ray, float64 ``(H, W)``.
+
+    ``layer`` int ``(H, W)``, -1 where a pixel has no layer; the result is ``inf`` there,
+    and where the representative is not in front of the camera along the ray (an
+    unbounded layer). ``z = a_hat_rep / kappa(cos phi)``, ``a = (z - C_z) / cos phi``:
+    the float64 reference of the shader's conversion (``offplane.glsl``).
+    """
+    cos_phi = camera.rays()[..., 2]
+    layer = np.asarray(layer)
+    k = np.maximum(layer, 0).astype(np.intp)
+    z = table.representatives[k] / table.scale(cos_phi)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a = (z - camera.C[2]) / cos_phi
+    return np.where((layer >= 0) & np.isfinite(a) & (a > 0), a, np.inf)
+
+
+@dataclass(frozen=True, eq=False)
 class LayeredDepth:
     """Per-pixel depth as layer indices into one table.
 
@@ -70,7 +183,7 @@ class LayeredDepth:
     ----------
     index : uint8 or uint16 ``(H, W)``; ``no_layer`` (the dtype's largest value) where a
         pixel has no depth (not covered, or depth missing).
-    table : the layer table (``rif.recover.depth.LayerTable``), radiometric or ``z`` space.
+    table : the layer table, radiometric or ``z`` space.
     camera : the field's camera (the rays that convert ``a_hat`` to ``a``).
     source : how the table was made (B0, B1, eps, views), for reports.
     """
@@ -109,14 +222,9 @@ class LayeredDepth:
 
     def representative_depth(self) -> np.ndarray:
         """Each pixel's layer representative as distance along its ray, float64 ``(H, W)``;
-        ``inf`` where it has no layer. The float64 reference of the shader's conversion."""
-        rays = self.camera.rays()
-        cos_phi = rays[..., 2]
-        k = np.where(self.valid, self.index, 0).astype(np.intp)
-        z = self.table.representatives[k] / self.table.scale(cos_phi)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            a = (z - self.camera.C[2]) / cos_phi
-        return np.where(self.valid & np.isfinite(a), a, np.inf)
+        ``inf`` where it has no layer (:func:`representative_depth`)."""
+        layer = np.where(self.valid, self.index.astype(np.int64), -1)
+        return representative_depth(self.table, layer, self.camera)
 
     def __array__(self, dtype=None, copy=None) -> np.ndarray:
         """The representative depth: lets ``rif.core.relight.relight(depth=layered)`` take it."""
@@ -164,7 +272,7 @@ def pixel_geometry(field: Field, depth: np.ndarray | None = None):
 
 
 def _radiometric(field: Field, depth, b0: float, b1: float, eps: float):
-    """The radiometric depth of every valid pixel and the prototype table for kappa."""
+    """The radiometric depth ``a_hat`` and ``cos phi`` of every valid pixel."""
     _, z, cos_phi, valid = pixel_geometry(field, depth)
     if not valid.any():
         raise LayerModeError("no pixel has a depth to quantise (all missing or uncovered)")
@@ -173,9 +281,7 @@ def _radiometric(field: Field, depth, b0: float, b1: float, eps: float):
         raise LayerModeError(
             "radiometric depth layers need every seen point in front of the qr plane (z > 0) "
             "on a ray towards +z (cos phi > 0); use --layers exact")
-    proto = LayerTable(np.array([1.0, 2.0]), np.array([1.5]), "radiometric",
-                       27.0 * eps / 4.0, b0, b1)
-    return proto, proto.scale(c) * z[valid], c
+    return kappa(c, eps_tilde(eps), b0, b1) * z[valid], c
 
 
 def auto_table(field: Field, b0: float, b1: float, eps: float, depth=None,
@@ -188,30 +294,26 @@ def auto_table(field: Field, b0: float, b1: float, eps: float, depth=None,
     LayerModeError : more than ``max_layers`` layers (rays with ``cos phi << 1`` or a
         tolerance far below the field's exposure): give a count or use exact depth.
     """
-    proto, a_hat, c = _radiometric(field, depth, b0, b1, eps)
+    a_hat, c = _radiometric(field, depth, b0, b1, eps)
     a0, top = float(a_hat.min()), float(a_hat.max())
     try:
-        full = depth_layers(a0, max_layers)
+        return eq7_table(a0, top, eps, b0, b1, max_layers=max_layers,
+                         source=f"Eq. (6)/(7): eps {eps:.4g}, B0 {b0:.4g}, B1 {b1:.4g}, "
+                                f"a_hat from {a0:.4g} (cos phi >= {float(c.min()):.4g})")
     except DepthLayerError as exc:
         raise LayerModeError(
             f"--layers auto: {exc}; the smallest cos phi is {float(c.min()):.3g} — give a "
             f"layer count (--layers N) or --layers exact") from None
-    n = max(1, int(np.searchsorted(full.start, top, side="right")))
-    bnd = np.append(full.start[:n], full.end[n - 1])
-    return LayerTable(bnd, full.rep[:n], "radiometric", proto.eps_tilde, b0, b1,
-                      source=f"Eq. (6)/(7): eps {eps:.4g}, B0 {b0:.4g}, B1 {b1:.4g}, "
-                             f"a_hat from {a0:.4g} (cos phi >= {float(c.min()):.4g})")
 
 
 def uniform_table(field: Field, count: int, b0: float, b1: float, eps: float,
                   depth=None) -> LayerTable:
     """``count`` layers of equal thickness in radiometric depth over the field's range,
     each represented by its midpoint."""
-    proto, a_hat, _ = _radiometric(field, depth, b0, b1, eps)
+    a_hat, _ = _radiometric(field, depth, b0, b1, eps)
     lo, hi = float(a_hat.min()), float(a_hat.max())
     hi = max(hi, lo * (1 + 1e-9))  # one depth (a single pixel): a thin layer around it
-    bnd = np.linspace(lo, hi, int(count) + 1)
-    return LayerTable(bnd, 0.5 * (bnd[:-1] + bnd[1:]), "radiometric", proto.eps_tilde, b0, b1,
+    return even_table(lo, hi, count, "radiometric", eps=eps, b0=b0, b1=b1,
                       source=f"{count} layers uniform in a_hat over [{lo:.4g}, {hi:.4g}]")
 
 
@@ -227,11 +329,6 @@ def quantise(field: Field, table: LayerTable, depth=None, source: str = "") -> L
     dtype = np.uint8 if table.count < np.iinfo(np.uint8).max else np.uint16
     index = np.where(valid, k, np.iinfo(dtype).max).astype(dtype)
     return LayeredDepth(index, table, field.camera, source or table.source)
-
-
-def representative_depth(layered: LayeredDepth) -> np.ndarray:
-    """``layered.representative_depth()``: the NumPy reference's depth for a layered relight."""
-    return layered.representative_depth()
 
 
 # --------------------------------------------------------------------------- B0, B1
@@ -309,6 +406,27 @@ def _scene_of(field: Field):
 # --------------------------------------------------------------------------- the modes
 
 
+def layer_table(field: Field, layers: str | int = "auto", *, depth=None,
+                brdf: str | BRDF | None = None, tolerance: float = DEFAULT_TOLERANCE,
+                max_layers: int = MAX_LAYERS, numeric: bool = True) -> LayerTable:
+    """The layer table of ``field`` for mode ``"auto"`` or a count ``N`` (module
+    docstring): B0/B1 from :func:`material_bounds`, the tolerance ``tolerance``
+    greylevels of the field's ``I_max``, the range from its pixels' depth. The one rule
+    behind ``rif relight --layers`` and the viewer's depth mode."""
+    from rif.theory.sampling import eps_from_tolerance
+
+    mode = parse_layers(layers)
+    if mode == "exact":
+        raise LayerModeError("--layers exact has no layer table")
+    b0, b1, where = material_bounds(field, brdf, depth, numeric)
+    eps = eps_from_tolerance(tolerance, field.i_max)
+    if mode == "auto":
+        table = auto_table(field, b0, b1, eps, depth, max_layers)
+    else:
+        table = uniform_table(field, int(mode), b0, b1, eps, depth)
+    return replace(table, source=f"{table.source}; B0/B1 from {where}")
+
+
 def layer_depth(field: Field, layers: str | int = "exact", *, depth=None,
                 brdf: str | BRDF | None = None, tolerance: float = DEFAULT_TOLERANCE,
                 max_layers: int = MAX_LAYERS, numeric: bool = True
@@ -316,26 +434,21 @@ def layer_depth(field: Field, layers: str | int = "exact", *, depth=None,
     """The depth a relight of ``field`` uses under ``layers`` (module docstring).
 
     Returns the float depth ``(H, W)`` for ``"exact"`` (``depth`` or the field's own), a
-    :class:`LayeredDepth` for ``"auto"`` and ``N``. Both relighters take either as
-    ``depth=``: NumPy through the representative depth, GL as index map + table.
+    :class:`LayeredDepth` for ``"auto"`` and ``N`` (the table of :func:`layer_table`).
+    Both relighters take either as ``depth=``: NumPy through the representative depth,
+    GL as index map + table.
     """
-    from rif.theory.sampling import eps_from_tolerance
-
     mode = parse_layers(layers)
     a, _, _, _ = pixel_geometry(field, depth)
     if mode == "exact":
         return a if depth is not None else field.depth
-    b0, b1, where = material_bounds(field, brdf, depth, numeric)
-    eps = eps_from_tolerance(tolerance, field.i_max)
-    if mode == "auto":
-        table = auto_table(field, b0, b1, eps, depth, max_layers)
-    else:
-        table = uniform_table(field, int(mode), b0, b1, eps, depth)
-    return quantise(field, table, depth, source=f"{table.source}; B0/B1 from {where}")
+    table = layer_table(field, mode, depth=depth, brdf=brdf, tolerance=tolerance,
+                        max_layers=max_layers, numeric=numeric)
+    return quantise(field, table, depth, source=table.source)
 
 
 __all__ = [
-    "DEFAULT_BRDF", "DEFAULT_TOLERANCE", "MAX_LAYERS", "LayerModeError", "LayeredDepth",
-    "auto_table", "layer_depth", "material_bounds", "parse_layers", "pixel_geometry",
-    "quantise", "representative_depth", "uniform_table",
+    "DEFAULT_BRDF", "MAX_LAYERS", "SPACES", "LayerModeError", "LayerTable", "LayeredDepth",
+    "auto_table", "eq7_table", "even_table", "layer_depth", "layer_table", "material_bounds",
+    "parse_layers", "pixel_geometry", "quantise", "representative_depth", "uniform_table",
 ]

@@ -61,10 +61,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rif.errors import InputError
 from rif.core.field import Field
+from rif.core.layers import LayerTable, eq7_table, even_table, representative_depth
+from rif.core.metrics import DEFAULT_TOLERANCE
+from rif.errors import InputError
 
-SPACES = ("z", "radiometric")
 # A sample is lit when it exceeds this many greylevels: well above float rounding,
 # below the faintest shading worth fitting; raise it to ~3 sigma for noisy captures.
 SHADOW_GREYLEVELS = 1.0
@@ -85,77 +86,12 @@ POLISH_STEPS = 6
 # A polished depth this close (relative) to a layer boundary is moved to its better side:
 # above the float32 rounding of stored depth (~1e-7), far below the search's resolution.
 BOUNDARY_RTOL = 1e-6
-DEFAULT_TOLERANCE = 16.0  # greylevels, the paper's n_e (Sec. 6), for the auto layers
 # Sub-depths searched per finite layer by default (the representative when 1).
 DEFAULT_SUBDIVIDE = 3
 
 
 class DepthError(InputError):
     """Depth recovery inputs that cannot work; the message says what to change."""
-
-
-@dataclass(frozen=True, eq=False)
-class LayerTable:
-    """A table of depth layers, shared by every pixel.
-
-    Attributes
-    ----------
-    boundaries : float64 ``(K+1,)``, increasing; layer ``k`` is
-        ``[boundaries[k], boundaries[k+1])``. The last may be ``inf``.
-    representatives : float64 ``(K,)``, the depth each layer stands for.
-    space : ``"z"`` (distance to the qr plane, plane-parallel layers) or
-        ``"radiometric"`` (the paper's ``a_hat = kappa(cos_phi) * z``).
-    eps_tilde, b0, b1 : radiometric coefficients, ``kappa = sqrt(eps~ cos / (3 B0 cos + B1))``.
-    source : how the table was made, for reports.
-    """
-
-    boundaries: np.ndarray
-    representatives: np.ndarray
-    space: str = "z"
-    eps_tilde: float = 1.0
-    b0: float = 0.0
-    b1: float = 0.0
-    source: str = ""
-
-    def __post_init__(self) -> None:
-        bnd = np.asarray(self.boundaries, np.float64)
-        rep = np.asarray(self.representatives, np.float64)
-        if self.space not in SPACES:
-            raise DepthError(f"depth layer space must be one of {SPACES}, not {self.space!r}")
-        if bnd.ndim != 1 or bnd.size < 2 or rep.shape != (bnd.size - 1,):
-            raise DepthError(f"depth layers need K+1 boundaries and K representatives, not "
-                             f"{bnd.shape} and {rep.shape}")
-        if not (np.all(np.isfinite(bnd[:-1])) and np.all(np.diff(bnd) > 0) and bnd[0] > 0):
-            raise DepthError(f"depth layer boundaries must be > 0 and increasing, "
-                             f"not {bnd.tolist()}")
-        if not np.all((rep >= bnd[:-1]) & (rep <= bnd[1:]) & np.isfinite(rep)):
-            raise DepthError("each depth layer's representative must lie inside its layer")
-        object.__setattr__(self, "boundaries", bnd)
-        object.__setattr__(self, "representatives", rep)
-
-    @property
-    def count(self) -> int:
-        return int(self.representatives.size)
-
-    def scale(self, cos_phi: np.ndarray) -> np.ndarray:
-        """``a_hat / z`` per pixel: 1 for ``z`` layers, ``kappa(cos_phi)`` for radiometric."""
-        c = np.abs(np.asarray(cos_phi, np.float64))
-        if self.space == "z":
-            return np.ones_like(c)
-        return np.sqrt(self.eps_tilde * c / (3.0 * self.b0 * c + self.b1))
-
-    def layer_of(self, z: np.ndarray, cos_phi: np.ndarray) -> np.ndarray:
-        """The layer holding depth ``z`` (to the qr plane) on a ray, int16; -1 outside."""
-        v = np.asarray(z, np.float64) * self.scale(cos_phi)
-        k = np.searchsorted(self.boundaries, v, side="right") - 1
-        inside = np.isfinite(v) & (k >= 0) & (k < self.count)
-        return np.where(inside, k, -1).astype(np.int16)
-
-    def as_dict(self) -> dict:
-        return {"space": self.space, "count": self.count, "source": self.source,
-                "boundaries": self.boundaries.tolist(),
-                "representatives": self.representatives.tolist(),
-                "eps_tilde": self.eps_tilde, "b0": self.b0, "b1": self.b1}
 
 
 @dataclass(frozen=True, eq=False)
@@ -169,7 +105,7 @@ class DepthResult:
     layer : int16 ``(H, W)``, the chosen layer; -1 where uncovered.
     confidence : float32 ``(H, W)`` in [0, 1] (module docstring); 0 where uncovered
         or undetermined.
-    candidates : the layer table searched.
+    candidates : the layer table searched (``rif.core.layers.LayerTable``).
     determined : bool ``(H, W)``, covered pixels with enough lit samples to fit.
     score : float64 ``(H, W)``, the chosen candidate's residual (exposure^2).
     """
@@ -185,14 +121,7 @@ class DepthResult:
         """Each pixel's depth quantised to its layer's representative, along its ray:
         float32 ``(H, W)``, ``inf`` where uncovered (and for an unbounded layer whose
         representative lies behind the ray's start)."""
-        rays = camera.rays()
-        cos_phi = rays[..., 2]
-        k = np.maximum(self.layer, 0)
-        z = self.candidates.representatives[k] / self.candidates.scale(cos_phi)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            a = (z - camera.C[2]) / cos_phi
-        good = (self.layer >= 0) & np.isfinite(a) & (a > 0)
-        return np.where(good, a, np.inf).astype(np.float32)
+        return representative_depth(self.candidates, self.layer, camera).astype(np.float32)
 
     def summary(self, covered: np.ndarray | None = None) -> dict:
         """Figures for reports and file metadata (JSON-ready)."""
@@ -212,9 +141,8 @@ def uniform_layers(z_min: float, z_max: float, count: int) -> LayerTable:
         raise DepthError(f"depth range must satisfy 0 < z_min < z_max, not {z_min}, {z_max}")
     if int(count) != count or count < 1:
         raise DepthError(f"layer count must be an integer >= 1, not {count}")
-    bnd = np.linspace(z_min, z_max, int(count) + 1)
-    return LayerTable(bnd, 0.5 * (bnd[:-1] + bnd[1:]), "z",
-                       source=f"uniform in z, {count} layers over [{z_min:g}, {z_max:g}]")
+    return even_table(z_min, z_max, count, "z",
+                      source=f"uniform in z, {count} layers over [{z_min:g}, {z_max:g}]")
 
 
 def radiometric_layers(z_min: float, z_max: float, cos_range: tuple[float, float],
@@ -222,30 +150,23 @@ def radiometric_layers(z_min: float, z_max: float, cos_range: tuple[float, float
     """The paper's depth layers (Eq. 6/7) in radiometric depth, for every ray with
     ``|cos phi|`` in ``cos_range``, from ``z_min`` up to the layer holding ``z_max``.
 
-    ``a_hat = kappa(cos phi) z`` with ``kappa^2 = 27 eps |cos phi| / (4 (3 B0 |cos phi| + B1))``
-    (``rif.theory.sampling.radiometric_depth``); ``kappa`` grows with ``cos phi``, so the table
-    starts at ``kappa(cos_min) z_min`` (every ray's search begins at or before ``z_min``)
-    and stops after the layer holding ``kappa(cos_max) z_max`` (``inf``: every layer).
+    ``a_hat = kappa(cos phi) z`` (``rif.theory.offplane.kappa``); ``kappa`` grows with
+    ``cos phi``, so the table starts at ``kappa(cos_min) z_min`` (every ray's search begins
+    at or before ``z_min``) and stops after the layer holding ``kappa(cos_max) z_max``
+    (``inf``: every layer).
     """
-    from rif.theory.offplane import depth_layers
+    from rif.theory.offplane import eps_tilde, kappa
 
     c_min, c_max = cos_range
     if not (0 < c_min <= c_max <= 1):
         raise DepthError(f"viewing-ray cos phi must lie in (0, 1], not {cos_range}")
     if not (math.isfinite(z_min) and 0 < z_min < z_max):
         raise DepthError(f"depth range must satisfy 0 < z_min < z_max, not {z_min}, {z_max}")
-    proto = LayerTable(np.array([1.0, 2.0]), np.array([1.5]), "radiometric",
-                       27.0 * eps / 4.0, b0, b1)
-    k_min, k_max = (float(proto.scale(c)) for c in (c_min, c_max))
-    table = depth_layers(k_min * z_min)
-    n = int(np.searchsorted(table.start, k_max * z_max, side="right")) if math.isfinite(
-        z_max) else table.start.size
-    n = max(n, 1)
-    bnd = np.append(table.start[:n], table.end[n - 1])
-    return LayerTable(bnd, table.rep[:n], "radiometric", proto.eps_tilde, b0, b1,
-                      source=f"Eq. (6)/(7), eps {eps:.4g}, B0 {b0:.4g}, B1 {b1:.4g}, "
-                             f"z from {z_min:g}" + (f" to {z_max:g}" if math.isfinite(z_max)
-                                                    else ""))
+    k_min, k_max = (float(kappa(c, eps_tilde(eps), b0, b1)) for c in (c_min, c_max))
+    return eq7_table(k_min * z_min, k_max * z_max, eps, b0, b1,
+                     source=f"Eq. (6)/(7), eps {eps:.4g}, B0 {b0:.4g}, B1 {b1:.4g}, "
+                            f"z from {z_min:g}" + (f" to {z_max:g}" if math.isfinite(z_max)
+                                                   else ""))
 
 
 def candidate_depths(field: Field, layers: int | str = "auto",

@@ -21,8 +21,8 @@ import numpy as np
 
 from rif.theory.brdf import BRDF, Lafortune, Lambert
 from rif.theory.offplane import (
-    A_INF, DepthLayerError, DepthLayers, depth_error_bound, depth_k, depth_layers,
-    depth_layers_bisect, geometric_depth, layer_next, radiometric_depth,
+    A_INF, DepthLayerError, depth_error_bound, depth_k, depth_layers, depth_layers_bisect, eps_tilde,
+    geometric_depth, kappa, layer_next, radiometric_depth,
 )
 from rif.theory.optimize import REL_TOL, SearchResult, certified_max
 from rif.theory.phi import (
@@ -32,9 +32,9 @@ from rif.theory.phi import (
 
 __all__ = [
     "A_INF", "B1_COEF", "EQ2_COEF", "REL_TOL", "B2Result", "BoundReport", "DepthLayerError",
-    "DepthLayers", "PhiDerivatives", "SamplingError", "SearchResult", "ViewCone",
+    "PhiDerivatives", "SamplingError", "SearchResult", "ViewCone",
     "b0_b1_analytic", "b2_analytic", "b2_eq2", "b2_eq4", "b2_numeric", "bound",
-    "depth_error_bound", "depth_layers", "depth_layers_bisect", "dq_2d", "dq_paper", "dtheta",
+    "depth_error_bound", "depth_k", "depth_layers", "depth_layers_bisect", "dq_2d", "dq_paper", "dtheta",
     "eps_from_tolerance", "geometric_depth", "layer_next", "phi_derivatives",
     "radiometric_depth", "scene_inputs", "scene_spacing", "search", "spacing_for",
 ]
@@ -236,7 +236,7 @@ class BoundReport:
     cos_phi: float
     modified: bool
     depth_error_bound: float
-    layers: DepthLayers | None
+    layers: tuple[np.ndarray, np.ndarray] | None  # Eq. (7) (start, rep), rif.theory.offplane
     converged: bool
     iterations: int
     seconds: float
@@ -245,11 +245,13 @@ class BoundReport:
 
     def to_dict(self) -> dict:
         """The JSON figures (``None`` for a bound that does not exist or is infinite)."""
-        layers = [] if self.layers is None else [
+        start, rep = self.layers if self.layers is not None else (np.zeros(0), np.zeros(0))
+        end = np.append(start[1:], np.inf)
+        layers = [
             {"a_hat": float(s), "a_hat_rep": float(r), "a_hat_end": _finite(e),
              "z": float(s) / self._ahat_per_z(), "z_rep": float(r) / self._ahat_per_z(),
              "z_end": _finite(e / self._ahat_per_z())}
-            for s, r, e in zip(self.layers.start, self.layers.rep, self.layers.end, strict=True)]
+            for s, r, e in zip(start, rep, end, strict=True)]
         return {
             "brdf": self.brdf, "scale": self.scale, "views": self.views,
             "B2_numeric": self.b2.B2, "B2_r_numeric": self.b2.B2_r,
@@ -265,8 +267,8 @@ class BoundReport:
         }
 
     def _ahat_per_z(self) -> float:
-        return math.sqrt(depth_k(self.eps, self.B0_numeric, self.B1_numeric, self.cos_phi,
-                                  self.modified) * self.cos_phi)
+        return float(kappa(self.cos_phi, eps_tilde(self.eps, self.modified), self.B0_numeric,
+                           self.B1_numeric))
 
 
 def _finite(x: float) -> float | None:

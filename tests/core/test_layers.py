@@ -9,9 +9,8 @@ import numpy as np
 import pytest
 
 import rif
-from rif.recover.depth import LayerTable
 from rif.core.layers import (
-    MAX_LAYERS, LayeredDepth, LayerModeError, auto_table, layer_depth, material_bounds,
+    MAX_LAYERS, LayeredDepth, LayerModeError, LayerTable, auto_table, layer_depth, material_bounds,
     parse_layers, pixel_geometry, quantise, representative_depth,
 )
 from rif.core.lights import DirectionalLight, PointLight
@@ -89,7 +88,7 @@ def test_quantise_puts_every_pixel_in_its_layer_and_converts_back():
             np.testing.assert_allclose(np.diff(table.boundaries), np.diff(table.boundaries)[0],
                                        rtol=1e-9)
         # the representative depth, converted back to a_hat, is the layer's representative
-        rep = representative_depth(layered)
+        rep = representative_depth(table, np.where(valid, k.astype(int), -1), field.camera)
         assert np.all(np.isinf(rep[~valid])) and np.all(np.isfinite(rep[valid]))
         rays = field.camera.rays()
         back = (field.camera.C[2] + rep * rays[..., 2]) * table.scale(rays[..., 2])

@@ -12,9 +12,9 @@ import pytest
 
 import rif
 from app.cli import main
+from rif.core.layers import LayerTable
 from rif.recover.depth import (
     DepthError,
-    LayerTable,
     candidate_depths,
     fit_scores,
     recover_depth,

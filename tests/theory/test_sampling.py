@@ -358,14 +358,15 @@ def test_spacing_for_and_views():
 def test_eq7_layers_satisfy_appendix_e():
     rng = fresh_rng("appE")
     for a0 in rng.uniform(0.01, 0.5, 6):
-        lay = sm.depth_layers(a0)
-        assert lay.start[0] == a0 and np.all(np.diff(lay.start) > 0)
-        ends = np.where(np.isfinite(lay.end), lay.end, lay.start + 10.0)
-        a = lay.start[:, None] + (ends - lay.start)[:, None] * rng.random((1, 64))
-        h = lay.rep[:, None]
+        start, rep = sm.depth_layers(a0)
+        end = np.append(start[1:], np.inf)
+        assert start[0] == a0 and np.all(np.diff(start) > 0)
+        ends = np.where(np.isfinite(end), end, start + 10.0)
+        a = start[:, None] + (ends - start)[:, None] * rng.random((1, 64))
+        h = rep[:, None]
         assert np.all(a - a**3 <= h + 1e-15) and np.all(h <= a + a**3 + 1e-15)
         # a layer ends (finitely) exactly when it starts at or below the infinity depth
-        assert np.all(lay.start[:-1] <= sm.A_INF) and lay.start[-1] > sm.A_INF
+        assert np.all(start[:-1] <= sm.A_INF) and start[-1] > sm.A_INF
 
 
 def test_infinity_depth_and_the_arccos_edge():
@@ -381,8 +382,8 @@ def test_infinity_depth_and_the_arccos_edge():
     x = sm.layer_next(h)
     assert np.all((0 <= x) & (x <= 1 / math.sqrt(3) + 1e-15))
     assert np.abs(x - x**3 - h).max() < RESIDUAL
-    assert len(sm.depth_layers(sm.A_INF).start) == 2
-    assert len(sm.depth_layers(sm.A_INF * 1.0001).start) == 1
+    assert len(sm.depth_layers(sm.A_INF)[0]) == 2
+    assert len(sm.depth_layers(sm.A_INF * 1.0001)[0]) == 1
 
 
 def test_eq7_matches_bisection_of_eq6_and_the_exponent_is_one_half():
@@ -392,21 +393,21 @@ def test_eq7_matches_bisection_of_eq6_and_the_exponent_is_one_half():
     c, z0, modified = rng.uniform(0.3, 1.0), -rng.uniform(0, 1), bool(rng.integers(2))
     k = sm.depth_k(eps, b0, b1, c, modified)
     z_start = rng.uniform(0.03, 0.1) / math.sqrt(k * c)  # radiometric start 0.03..0.1
-    lay = sm.depth_layers(float(sm.radiometric_depth(z_start, eps, b0, b1, c, modified)))
+    start, _ = sm.depth_layers(float(sm.radiometric_depth(z_start, eps, b0, b1, c, modified)))
     checked = 0
-    for i in range(len(lay.start) - 1):
-        _, a = sm.geometric_depth(lay.start[i], eps, b0, b1, c, modified, z0)
+    for i in range(len(start) - 1):
+        _, a = sm.geometric_depth(start[i], eps, b0, b1, c, modified, z0)
         nxt = sm.depth_layers_bisect(float(a), k, c, z0, 1)
-        if len(nxt) < 2 or 1 - 3 * lay.start[i + 1] ** 2 < 1e-2:
+        if len(nxt) < 2 or 1 - 3 * start[i + 1] ** 2 < 1e-2:
             continue  # conditioning of the double root near 1/sqrt(3): both methods lose digits
         got = float(sm.radiometric_depth(nxt[1] * c + z0, eps, b0, b1, c, modified))
-        assert abs(got - lay.start[i + 1]) <= 1e-12, (i, got, lay.start[i + 1])
+        assert abs(got - start[i + 1]) <= 1e-12, (i, got, start[i + 1])
         checked += 1
-    assert checked >= len(lay.start) // 2
+    assert checked >= len(start) // 2
     # the printed exponent 1/3 gives different layers from the first step on
     a_third = (k * c) ** (1 / 3) * z_start  # the printed exponent
     wrong = float(sm.layer_next(a_third + a_third**3))
-    _, a1 = sm.geometric_depth(lay.start[0], eps, b0, b1, c, modified, z0)
+    _, a1 = sm.geometric_depth(start[0], eps, b0, b1, c, modified, z0)
     true1 = sm.depth_layers_bisect(float(a1), k, c, z0, 1)
     step_wrong, step_true = wrong / a_third * z_start - z_start, true1[-1] * c + z0 - z_start
     # to first order the ratio is (K |cos phi|)^(-1/3), over 1.2 here (K |cos phi| < 0.55)
@@ -419,9 +420,9 @@ def test_layer_spacing_is_the_depth_error_bound():
     rng = fresh_rng("eq5")
     eps, b0, b1, c = sm.eps_from_tolerance(16, 1.0), rng.uniform(1, 10), rng.uniform(5, 50), \
         rng.uniform(0.2, 1.0)
-    lay = sm.depth_layers(float(sm.radiometric_depth(rng.uniform(1, 3), eps, b0, b1, c)))
-    z_s, a_s = sm.geometric_depth(lay.start, eps, b0, b1, c, z0=-0.5)
-    _, a_r = sm.geometric_depth(lay.rep, eps, b0, b1, c, z0=-0.5)
+    start, rep = sm.depth_layers(float(sm.radiometric_depth(rng.uniform(1, 3), eps, b0, b1, c)))
+    z_s, a_s = sm.geometric_depth(start, eps, b0, b1, c, z0=-0.5)
+    _, a_r = sm.geometric_depth(rep, eps, b0, b1, c, z0=-0.5)
     np.testing.assert_allclose(a_r - a_s, sm.depth_error_bound(z_s, eps, b0, b1, c), rtol=1e-9)
     assert sm.depth_error_bound(2.0, eps, b0, b1, c, modified=True) == pytest.approx(
         3 * sm.depth_error_bound(2.0, eps, b0, b1, c), rel=1e-15)
@@ -436,7 +437,7 @@ def test_layer_count_cap():
             sm.depth_layers(bad)
     with pytest.raises(OffPlaneError, match="cos phi"):
         sm.depth_error_bound(1.0, 0.1, 1.0, 2.0, cos_phi=0.0)
-    assert len(sm.depth_layers(0.05).start) == pytest.approx(1 / (4 * 0.05**2), rel=0.05)
+    assert len(sm.depth_layers(0.05)[0]) == pytest.approx(1 / (4 * 0.05**2), rel=0.05)
     # cos phi << 1 (oblique rays): the radiometric depth vanishes and the cap says so
     a0 = float(sm.radiometric_depth(2.0, 0.06, 5.0, 40.0, cos_phi=1e-7))
     with pytest.raises(sm.DepthLayerError, match="cos phi"):
