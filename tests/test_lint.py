@@ -1,4 +1,4 @@
-"""The house lint rules (STYLE: ruff F, E, W, N, B, RUF) hold over the whole tree."""
+"""The house lint rules (ruff F, E, W, N, B, RUF) hold over the whole tree."""
 
 import shutil
 import subprocess

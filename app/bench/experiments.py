@@ -7,7 +7,7 @@ strings) and, given a folder, writes its PNG figures there (``app.bench.experime
 ``rif experiment`` runs them. Sizes come from a :class:`Config`: :data:`FULL` (the numbers
 of ``docs/experiments.md``) or :data:`QUICK` (a smoke run).
 
-Errors are greylevels ``255 |E - E_true| / I_max`` (DESIGN §2) over the covered pixels,
+Errors are greylevels ``255 |E - E_true| / I_max`` (docs/design.md §1) over the covered pixels,
 the truth from ``rif.scenes.truth`` in float64. Two relighters are measured: the product's
 (``rif.core.relight.relight`` from a synthesised field; on-plane interpolation error included)
 and, for the off-plane experiments, the *continuous* one of App. C: ``E(q*)`` taken from
@@ -145,7 +145,7 @@ def terminator_mask(surf: Surface, grid: LightGrid, q: float, r: float) -> np.nd
 
     ``N·(P - A)`` changes sign among the four sample lights around ``(q, r)`` and the novel
     light itself: there ``Phi`` has a kink (clamped ``N·L``) and Eq. (1) does not hold
-    (DESIGN "shadow edge")."""
+    (docs/design.md §4, "Shadow edge")."""
     i0, j0, _, _, _ = bilinear_weights(grid, q, r, "clamp")
     pts = [(grid.q[i0 + di], grid.r[j0 + dj]) for dj in (0, 1) for di in (0, 1)] + [(q, r)]
     p = np.array([[a, b, 0.0] for a, b in pts])

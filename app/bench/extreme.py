@@ -11,7 +11,7 @@ Stated errors (greylevels of ``I_max`` unless said):
 
 - smooth region (the four samples around every light's query all lit or all unlit,
   ``app.bench.report_scene.smooth_mask``): the 2D-safe bound ``n_e (max(dq, dr) / dq_2d)^2``
-  (DESIGN §4), plus the storage rounding (half: ``2^-11`` of the largest sample);
+  (docs/design.md §3), plus the storage rounding (half: ``2^-11`` of the largest sample);
 - across a shadow edge: ``Phi`` is continuous with ``|dPhi/dq|, |dPhi/dr| <= B1 / z_min^3``
   (``B1 = max d^3 |grad_qr Phi|``, App. D), so bilinear interpolation errs by at most
   ``(dq + dr) B1 / z_min^3`` (each sample is within that of the value at the light);

@@ -183,7 +183,7 @@ def markdown(report: dict) -> str:
         "float64 ground truth, over the pixels a method covers (out-of-grid queries are "
         "excluded under the `zero` policy and counted in *coverage*); *max smooth* leaves out "
         "the pixels whose four samples straddle a shadow edge (there the error is O(dq), "
-        "DESIGN §4); *bound* is the 2D-safe on-plane bound at the achieved spacing; *floor* "
+        "docs/design.md §3); *bound* is the 2D-safe on-plane bound at the achieved spacing; *floor* "
         "is the time to stream the bytes one frame must read (4 samples per light and pixel, "
         "plus depth; the coefficients for a baseline) at the measured bandwidth; ★ marks the "
         "error-vs-time Pareto front of its light kind. The spacing sweep runs one light per "

@@ -228,7 +228,7 @@ def smooth_mask(gbuf, grid: LightGrid, lights: Sequence[Light]) -> np.ndarray:
     for each light, the four samples around the pixel's plane query (the light itself
     for an on-plane light, ``rif.core.relight.plane_query`` otherwise) are all lit or all unlit
     (``N . (sample - P) > 0``). There ``Phi`` is smooth and Eq. (1)'s bound applies; across
-    a terminator the error is O(dq) (DESIGN §4). bool ``(H, W)``."""
+    a terminator the error is O(dq) (docs/design.md §4). bool ``(H, W)``."""
     from rif.core.relight import plane_query
 
     points, normals = gbuf.position, gbuf.normal

@@ -1,5 +1,5 @@
 """``rif bench``: benchmarks. Figures, never pass/fail; every time is reported beside a
-floor measured in the same run (DESIGN §6).
+floor measured in the same run (docs/design.md §6).
 
 Sub-commands live in ``BENCHES`` (name -> register function); each adds its own
 parser with ``set_defaults(func=...)``. ``rif bench gpu`` times the GL relighter

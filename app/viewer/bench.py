@@ -19,7 +19,7 @@ import os
 from collections.abc import Iterator
 
 LIGHT_COUNTS = (1, 8)
-GOAL_FPS = 60.0  # issue 6: >= 60 fps at 512x512 with one light on llvmpipe, 2 cores
+GOAL_FPS = 60.0  # the viewer's goal: >= 60 fps at 512x512 with one light on llvmpipe, 2 cores
 JITTER = 0.25  # of a grid cell: each timed frame moves every light by this, back and forth
 
 

@@ -9,7 +9,7 @@ window (cursor) coordinates are multiplied by the framebuffer scale (HiDPI).
 Drag mapping: the selected point light goes to the point of its plane ``z = z_L``
 (the qr plane, for an on-plane light) that the camera sees under the cursor: the
 pixel's ray ``C + t R K^-1 (u, v, 1)`` meets ``z = z_L`` at
-``t = (z_L - C_z) / d_z``. The default camera (DESIGN §2) sits at ``z0 <= 0``
+``t = (z_L - C_z) / d_z``. The default camera (docs/design.md §1) sits at ``z0 <= 0``
 looking along ``+z``, so every ray meets an on-plane light's plane in front of it
 (``t >= 0``). Why this one: it is the exact inverse of projecting the light, so the
 light's marker stays under the cursor while it is dragged, for any camera pose; and

@@ -1,7 +1,7 @@
 """The glfw window, its OpenGL 3.3 core context, and the ImGui context.
 
 glfw makes the window and its context current; ``rif.gl.context.attach_context``
-wraps that context in moderngl (DESIGN §5). Input callbacks only queue events (the
+wraps that context in moderngl (docs/design.md §5). Input callbacks only queue events (the
 same tuples a script produces, ``app.viewer.script.frames``) for the frame loop, so
 real and scripted input take one path. When no window can be opened the error is
 ``GLUnavailable`` with one line saying why.

@@ -1,6 +1,6 @@
 """The reflected irradiance field: light grid, camera, samples, optional depth.
 
-Conventions (DESIGN §2): the qr plane is ``z = 0``, ``q`` is world ``x``, ``r`` is
+Conventions (docs/design.md §1): the qr plane is ``z = 0``, ``q`` is world ``x``, ``r`` is
 world ``y`` (down in the image), the scene lies at ``z > 0``. Sample ``[j, i]`` is
 the image under a unit-intensity point light at ``(q0 + i*dq, r0 + j*dr, 0)``.
 """
@@ -180,7 +180,7 @@ class Field:
     samples : float32 ``(nr, nq, H, W, C)``, linear exposure, ``C`` in {1, 3}.
     grid : the light grid; ``samples[j, i]`` is lit from ``(grid.q[i], grid.r[j], 0)``.
     camera : the fixed camera.
-    i_max : exposure of greylevel 255 (DESIGN §2).
+    i_max : exposure of greylevel 255 (docs/design.md §1).
     depth : float32 ``(H, W)`` distance along each viewing ray, or None; ``inf`` where
         nothing is seen.
     mask : bool ``(H, W)`` coverage (a surface is seen), or None (all covered).

@@ -1,7 +1,7 @@
 """Novel lights: point lights (on or off the qr plane) and directional lights.
 
 A light's ``intensity`` is a scalar or an RGB triple (radiant intensity in W/sr for
-point lights, the irradiance scale ``E_dir`` for directional ones, DESIGN §4).
+point lights, the irradiance scale ``E_dir`` for directional ones, docs/design.md §3).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Errors in greylevels of an 8-bit display (DESIGN §2): ``g = 255 * E / I_max``.
+"""Errors in greylevels of an 8-bit display (docs/design.md §1): ``g = 255 * E / I_max``.
 
 A pixel's error is the largest absolute difference over its channels. Statistics run
 over the covered pixels only (a mask), so background never dilutes them.

@@ -1,4 +1,4 @@
-"""NumPy reference relighting (DESIGN §4): the judge the GL path is held to.
+"""NumPy reference relighting (docs/design.md §3): the judge the GL path is held to.
 
 On-plane lights: per pixel, bilinear interpolation of the four samples around
 ``(q, r)`` times the light's intensity; any number of lights superpose. Off-plane
@@ -219,7 +219,7 @@ def relight(
     dtype: type = np.float32,
     depth: np.ndarray | None = None,
 ) -> Relit:
-    """Relight ``field`` under ``lights`` (DESIGN §4).
+    """Relight ``field`` under ``lights`` (docs/design.md §3).
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""The GPU path (DESIGN §5): OpenGL 3.3 core through moderngl.
+"""The GPU path (docs/design.md §5): OpenGL 3.3 core through moderngl.
 
 ``rif.gl.context``   the only place contexts are made (headless EGL, or a window's).
 ``rif.gl.textures``  the field packed into 3D textures (split when too large).

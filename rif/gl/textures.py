@@ -1,4 +1,4 @@
-"""The field packed into 3D textures (DESIGN §5).
+"""The field packed into 3D textures (docs/design.md §5).
 
 Layout: a texture of size ``(W, H, Nq * Nr)`` holds every pixel of every sample;
 texel ``(x, y, z)`` is pixel ``(u, v) = (x, y)`` of sample ``(i, j)`` with

@@ -1,7 +1,7 @@
 """Relit images as files: EXR (float32 linear exposure) or PNG (8-bit display).
 
 EXR: single part, FLOAT channels ``R,G,B`` (or ``Y``), linear exposure, plus a
-``rif.imax`` attribute. PNG: greylevel ``g = 255 * E / I_max`` (DESIGN §2), clipped
+``rif.imax`` attribute. PNG: greylevel ``g = 255 * E / I_max`` (docs/design.md §1), clipped
 to [0, 255], either linear (the default: PNG greylevels are the greylevels every
 error is reported in) or sRGB-encoded for viewing.
 """

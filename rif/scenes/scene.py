@@ -1,4 +1,4 @@
-"""Scenes described in TOML, and their exact G-buffer (DESIGN §2 frame).
+"""Scenes described in TOML, and their exact G-buffer (docs/design.md §1 frame).
 
 A scene is a camera, a light grid, ``I_max``, the channel count, materials and objects
 (plane, sphere, height field, Gaussian blob, OBJ mesh). :func:`gbuffer` casts one ray

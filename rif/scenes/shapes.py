@@ -1,4 +1,4 @@
-"""Analytic shapes and exact ray casting for the scene G-buffer (DESIGN §2 frame).
+"""Analytic shapes and exact ray casting for the scene G-buffer (docs/design.md §1 frame).
 
 Every shape answers ``intersect(origins, dirs, t_min, t_max) -> (t, normal, material)``
 for a batch of rays: ``origins`` float64 ``(N, 3)`` or ``(3,)``, ``dirs`` unit float64

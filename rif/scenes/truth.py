@@ -1,6 +1,6 @@
 """Float64 ground truth: a scene's exposure under any lights, and whole synthetic fields.
 
-The exposure (DESIGN §2, paper Sec. 4.1 with ``c1 = 1``) lives in one function,
+The exposure (docs/design.md §1, paper Sec. 4.1 with ``c1 = 1``) lives in one function,
 :func:`reflect`::
 
     E = rho(L, V) * (N·L) * irradiance * colour * intensity,   0 where N·L <= 0 or N·V <= 0

@@ -1,6 +1,6 @@
 """BRDF models with values and analytic first and second derivatives (paper Sec. 4.1, 4.3).
 
-Frame and arguments (DESIGN §2): ``l`` and ``v`` are ``(..., 3)`` arrays in the local
+Frame and arguments (docs/design.md §1): ``l`` and ``v`` are ``(..., 3)`` arrays in the local
 frame ``(t, b, n)`` (tangent, bitangent, normal); ``l`` points towards the light, ``v``
 towards the camera. ``grad`` and ``hess`` are derivatives with respect to the three
 components of ``l`` taken as independent variables: each formula below is evaluated as

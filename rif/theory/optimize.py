@@ -24,7 +24,7 @@ import numpy as np
 __all__ = ["REL_TOL", "Counter", "SearchResult", "certified_max", "newton_ascent",
            "pattern_search", "pattern_search_rows", "stencil"]
 
-REL_TOL = 1e-3  # certification: two successive rounds agree within 0.1% (issue 4)
+REL_TOL = 1e-3  # certification: two successive rounds agree within 0.1%
 
 
 def pattern_search(f: Callable, x: np.ndarray, step: float, rng: np.random.Generator,

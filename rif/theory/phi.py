@@ -1,6 +1,6 @@
 """``Phi = rho(l, v) (N·L) / d^2``, its light-position derivatives, and their maxima.
 
-Frame (DESIGN §2): the qr plane is ``z = 0``; a surface point ``A`` at depth ``z > 0``
+Frame (docs/design.md §1): the qr plane is ``z = 0``; a surface point ``A`` at depth ``z > 0``
 sees a light at ``P = (q, r, 0)``; ``L = (P - A)/d``, ``d = |P - A|``; ``V`` is the unit
 vector from ``A`` to the camera; the local frame is ``(t, b, n)`` with ``b = n x t``.
 ``c1 = 1`` (unit sample lights, exposure units). The derivatives are exact (chain rule

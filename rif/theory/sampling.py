@@ -372,7 +372,7 @@ def spacing_for(materials_brdfs: Sequence[BRDF], z_min: float, tolerance: float 
     """The light-grid spacing for a scene (``rif synth --spacing auto|paper``).
 
     ``mode="2d"``: ``min`` over materials of ``sqrt(8 eps / (B2_q + B2_r))`` (bilinear,
-    DESIGN §4); ``"paper"``: Eq. (3) with each material's larger of ``B2_q, B2_r``.
+    docs/design.md §3); ``"paper"``: Eq. (3) with each material's larger of ``B2_q, B2_r``.
     ``view_dirs``: ``None`` for any view, a ViewCone or directions ``(n, 3)``. Raises
     SamplingError if a material's search does not converge (no guaranteed spacing).
     ``scales``: per material, the factor on its BRDF (its colour's largest channel).

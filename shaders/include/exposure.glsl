@@ -1,5 +1,5 @@
 // The exposure of one surface point under one unit point light: rif.scenes.truth.light_geometry
-// and rif.scenes.truth.reflect, the one exposure formula (DESIGN §2, paper Sec. 4.1, c1 = 1):
+// and rif.scenes.truth.reflect, the one exposure formula (docs/design.md §1, paper Sec. 4.1, c1 = 1):
 //   E = rho(L, V) * (N.L) * irradiance * colour,  irradiance = 1 / d^2,
 //   0 where N.L <= 0 (N.V > 0 holds on every pixel that is shaded: rif.scenes.truth.surface).
 //

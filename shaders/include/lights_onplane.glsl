@@ -1,4 +1,4 @@
-// The on-plane relight of one light (DESIGN §4): the qr query is the light's own
+// The on-plane relight of one light (docs/design.md §3): the qr query is the light's own
 // (q, r) and its gain is 1. Returns false for a light this feature cannot relight
 // (off the plane or directional), which then contributes nothing; rif/gl/relighter.py
 // refuses such lights before drawing unless a program includes the off-plane feature.

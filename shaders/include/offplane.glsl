@@ -1,4 +1,4 @@
-// Off-plane point lights and directional lights from per-pixel depth (DESIGN §4), the
+// Off-plane point lights and directional lights from per-pixel depth (docs/design.md §3), the
 // float32 twin of rif.core.relight.surface_points and rif.core.relight.plane_query.
 //
 // Per pixel: the ray V = normalize(R inv(K) (u, v, 1)) (rif.Camera.rays), the depth a

@@ -15,7 +15,7 @@ from tests.helpers import fresh_rng
 KEYS = ("B2_numeric", "B2_r_numeric", "B2_analytic", "argmax", "dq_paper", "dq_2d", "dtheta",
         "B0", "B1", "depth_error_bound", "depth_layers", "B0_numeric", "B1_numeric",
         "tolerance", "i_max", "eps", "z_min", "seconds")
-LAMBERT_REL = 1e-4  # issue 4: the Lambertian B2 to 1e-4
+LAMBERT_REL = 1e-4  # required: the Lambertian B2 = 3 rho0 / z^4 to 1e-4
 
 
 def _json(capsys, argv: list[str]) -> dict:

@@ -1,4 +1,4 @@
-"""The viewer in a real window under Xvfb, driven by scripts (issue 6).
+"""The viewer in a real window under Xvfb, driven by scripts.
 
 Each test runs ``rif view`` as a subprocess on a private Xvfb display (started here
 and stopped afterwards; ``DISPLAY`` is set for the subprocess only) with a JSON

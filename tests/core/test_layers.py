@@ -171,7 +171,7 @@ def test_depth_beyond_the_infinity_depth_takes_the_last_layer():
 def test_layered_off_plane_error_against_ground_truth_on_lambert_sphere(light_z):
     """Lights behind the Lambertian sphere, z = -0.9 about -z_min/2 (the paper's worst
     distance). Exact depth: the relight equals E_interp(q*) t^2 and the truth E(q*) t^2,
-    so on pixels whose four samples and q* are all lit (no shadow edge, DESIGN readings)
+    so on pixels whose four samples and q* are all lit (no shadow edge, docs/design.md §4)
     the error is within t^2 (dq^2 + dr^2) B2 / 8, B2 = 3 rho / z^4 (Lambert, exact). Auto
     layers add at most the tolerance (16 greylevels, Eq. (5) / App. E)."""
     scene, field = _lambert_sphere(0.2)

@@ -1,4 +1,4 @@
-"""Depth recovery by layer search (issue 5, item 5; paper Sec. 5.1)."""
+"""Depth recovery by layer search (paper Sec. 5.1)."""
 
 from __future__ import annotations
 
@@ -27,7 +27,7 @@ from rif.io.images import read_image
 from tests.helpers import fresh_rng
 
 RHO = 1.0 / np.pi  # Lambertian albedo of the analytic scenes
-# Required share of covered pixels whose recovered layer is the true one (issue 5).
+# Required share of covered pixels whose recovered layer is the true one.
 LAYER_ACCURACY = 0.95
 # With 1-greylevel Gaussian noise (the brief's robustness target).
 NOISY_LAYER_ACCURACY = 0.90

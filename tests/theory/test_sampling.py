@@ -1,6 +1,6 @@
 """The paper's sampling bounds (rif.theory.sampling, rif.theory.phi, rif.theory.offplane, rif.theory.optimize).
 
-Issue 4's list: Lambertian numeric = analytic to 1e-4; numeric <= analytic (Eq. (2),
+What is checked: Lambertian numeric = analytic to 1e-4; numeric <= analytic (Eq. (2),
 Eq. (4), App. D) for Lafortune presets and random lobes; z_min attains the maximum; the
 stiff lobe's peak is found (dense 1D brute-force slices through the arg-max); Eq. (7)
 layers satisfy Appendix E; dtheta agrees with dq/z_min; a field at the 2D-safe spacing
@@ -21,8 +21,8 @@ from rif.theory.brdf import GLOSSY, BlinnPhong, Lafortune, Lambert, Ward
 from rif.theory.offplane import OffPlaneError
 from tests.helpers import fresh_rng
 
-CERT = sm.REL_TOL  # a certified maximum is within 0.1% of the true one (issue 4)
-LAMBERT_REL = 1e-4  # issue 4: Lambertian numeric B2 = 3 rho0 / z^4 to 1e-4
+CERT = sm.REL_TOL  # a certified maximum is within 0.1% of the true one
+LAMBERT_REL = 1e-4  # required: Lambertian numeric B2 = 3 rho0 / z^4 to 1e-4
 ROUND = 1e-12  # relative slack for values computed twice along different float paths
 RESIDUAL = 16 * 2.0**-53  # |x - x^3 - h| of Eq. (7) for x <= 0.58: a few roundings of ~0.5
 CONE = sm.ViewCone((0.0, 0.0, -1.0), math.radians(25))  # the CLI's default view set
@@ -159,7 +159,7 @@ def test_numeric_never_above_analytic_for_lafortune():
         r1, _ = sm.search(brdf, z, "b1")
         assert r0.value <= b0 * (1 + ROUND) and r1.value <= b1 * (1 + ROUND), (
             brdf.spec(), r0.value, b0, r1.value, b1)
-    # the DESIGN reading: Eq. (4) is loose by orders of magnitude for the Note 1 material
+    # the reading of docs/design.md §4: Eq. (4) is loose by orders of magnitude for the Note 1 material
     glossy_b2 = sm.search(GLOSSY, z, "q", None)[0].value
     assert sm.b2_eq4(GLOSSY, z) > 100 * glossy_b2
 
