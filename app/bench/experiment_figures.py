@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from rif.io.atomic import atomic_path
-from app.bench.plots import _pyplot, save_histograms
+from app.bench.plots import pyplot, save_histograms
 
 DPI = 90  # small PNGs (each well under 200 KB)
 COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:purple")
@@ -20,7 +20,7 @@ COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:purple")
 def _save(fig, path: Path) -> str:
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", bbox_inches="tight", dpi=DPI)
-    _pyplot().close(fig)
+    pyplot().close(fig)
     return str(path)
 
 
@@ -49,7 +49,7 @@ def onplane_figures(out: Path, result: dict, errors: dict, images: dict,
         save_histograms(path, curves, tol, title=f"{result['scene']}: {len(result['lights'])} "
                         f"random on-plane lights per field (cf. Fig. 10 d/e)")
         written.append(str(path))
-    plt = _pyplot()
+    plt = pyplot()
     modes = [m for m in names if any(r["mode"] == m for r in result["fields"])]
     fig, axes = plt.subplots(len(modes), 3, figsize=(9.5, 2.6 * len(modes)), squeeze=False)
     i_max = result["bounds"]["i_max"]
@@ -76,7 +76,7 @@ def fig4_figures(out: Path, result: dict, prefix: str = "fig4") -> list[str]:
     the light's z at the centre and the right end, every assumed depth); the continuous
     relight (exact ``E(q*)``: the off-plane error alone)."""
     out = _folder(out)
-    plt = _pyplot()
+    plt = pyplot()
     q, z, zs = np.array(result["q"]), np.array(result["z"]), result["z_star"]
     shown = [result["assumed"][0], result["assumed"][-1]]
     fig, axes = plt.subplots(1, len(shown), figsize=(4.8 * len(shown), 3.6), squeeze=False,
@@ -129,7 +129,7 @@ def fig11_figures(out: Path, result: dict, hists: dict, scan: dict) -> list[str]
     the light's z, with the paper's points) and ``fig11-scan.png`` (max error over the
     light's lateral position at ``-z_min/2``, continuous relight)."""
     out = _folder(out)
-    plt = _pyplot()
+    plt = pyplot()
     tol, cols = result["tolerance"], result["columns"]
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.4), sharey=True, layout="constrained")
     for ax, name in zip(axes, cols, strict=True):

@@ -13,7 +13,11 @@ import numpy as np
 from rif.io.atomic import atomic_path
 
 
-def _pyplot():
+def pyplot():
+    """matplotlib's pyplot on the Agg backend (``rif[bench]``)."""
+    from app.extras import require
+
+    require("bench", "PNG plots")
     import matplotlib
 
     matplotlib.use("Agg", force=True)
@@ -25,7 +29,7 @@ def _pyplot():
 def save_error_map(path: str | os.PathLike, error: np.ndarray, tolerance: float,
                    mask: np.ndarray | None = None, title: str = "") -> None:
     """Greylevel error map ``(H, W)``; pixels over the tolerance are drawn in red."""
-    plt = _pyplot()
+    plt = pyplot()
     err = np.where(mask, error, np.nan) if mask is not None else error
     fig, ax = plt.subplots(figsize=(5, 4), dpi=100)
     shown = ax.imshow(np.minimum(err, tolerance), cmap="viridis", vmin=0, vmax=tolerance)
@@ -42,7 +46,7 @@ def save_error_map(path: str | os.PathLike, error: np.ndarray, tolerance: float,
 def save_histograms(path: str | os.PathLike, errors: dict[str, np.ndarray], tolerance: float,
                     title: str = "") -> None:
     """Error histograms (the paper's Fig. 10 d/e style): one curve per labelled set."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 3.5), dpi=100)
     top = max(float(np.max(v)) for v in errors.values()) if errors else 1.0
     edges = np.linspace(0, max(top, tolerance) * 1.05 + 1e-9, 80)

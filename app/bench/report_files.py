@@ -38,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from app.bench.plots import pyplot
 from rif.io.atomic import atomic_path
 from rif.io.jsonable import plain
 
@@ -244,15 +245,6 @@ def update_readme(path: str | os.PathLike, block: str) -> bool:
 # ----------------------------------------------------------------------------- plots
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def _style(r: dict) -> tuple[str, str]:
     if r["family"] == "rif":
         return MARKERS[r["backend"]], SPACING_COLOURS.get(r["spacing"], "k")
@@ -264,7 +256,7 @@ def _scatter(path: Path, rows: list[dict], x: str, xlabel: str, title: str, tole
     """One panel per light kind: p99 error against ``x`` (log-log), one marker per
     configuration (shape: backend or baseline; colour: spacing; size: lights per frame),
     the panel's Pareto front as a step line and the tolerance as a dashed line."""
-    plt = _pyplot()
+    plt = pyplot()
     kinds = [k for k in KIND_ORDER if any(r["kind"] == k for r in rows)]
     fig, axes = plt.subplots(1, len(kinds), figsize=(4.6 * len(kinds), 4.2), dpi=110,
                              squeeze=False)
@@ -325,7 +317,7 @@ def plot_histograms(path: Path, rows: list[dict], edges: list[float], tolerance:
     """Paper Fig. 10/11 style: pixel counts per greylevel of absolute error (log counts),
     on-plane one light at every spacing (NumPy float32), off-plane exact/auto and the
     per-pixel baselines at 1x. ``edges``: the bins' greylevel edges (the last bin open)."""
-    plt = _pyplot()
+    plt = pyplot()
     want = [r for r in rows if r["status"] == "ok" and r["lights"] == 1 and r.get("histogram")
             and ((r["method"] == "numpy-float32" and r["kind"] == "on-plane")
                  or (r["method"] == "numpy-float32" and r["spacing"] == "1x"

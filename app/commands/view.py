@@ -74,6 +74,9 @@ def _layers(field):
 
 def run(args) -> int:
     # The viewer (glfw, imgui) is imported here only: other commands never load it.
+    from app.extras import require
+
+    require("viewer", "rif view")
     from app.viewer.loop import ViewerOptions, run_viewer
     from app.viewer.script import load_script
     from rif.io.fieldfile import read_field

@@ -97,7 +97,9 @@ def run_bench(size: int = 512, light_counts: tuple[int, ...] = LIGHT_COUNTS, fra
               warmup: int = 20, precision: str = "half", variant: str = "auto") -> dict:
     """Viewer fps at ``size`` x ``size`` with each light count; a JSON-ready dict."""
     from app.bench.workload import bench_field, bench_lights
+    from app.extras import require
 
+    require("viewer", "rif bench viewer")
     from .loop import PANEL_WIDTH, Viewer, ViewerOptions
 
     field, field_name = bench_field("synthetic", size, False)
