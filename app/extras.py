@@ -20,5 +20,6 @@ def require(extra: str, what: str) -> None:
     """Raise :class:`ExtraMissing` unless every module of ``extra`` can be imported."""
     missing = [name for name in EXTRAS[extra] if importlib.util.find_spec(name) is None]
     if missing:
-        raise ExtraMissing(f"{what} needs {', '.join(missing)}, which is not installed: "
+        verb = "is" if len(missing) == 1 else "are"
+        raise ExtraMissing(f"{what} needs {' and '.join(missing)}, which {verb} not installed: "
                            f"pip install 'rif[{extra}]'")
