@@ -276,7 +276,7 @@ def _numpy32_bound(field, lights, depth) -> np.ndarray:
     total = np.zeros(field.shape[:2])
     for light in lights:
         gain = np.ones(total.shape)
-        if not (isinstance(light, PointLight) and light.on_plane):
+        if light.needs_depth:
             _, gain, lit = plane_query(points, light)
             gain = np.where(valid & lit, gain, 0.0)
         total += NUMPY32_ULPS * 2.0**-24 * top * gain * float(np.max(light.intensity))
