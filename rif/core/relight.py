@@ -16,8 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rif.core.directional import grid_query, point_query
 from rif.core.field import Field, LightGrid
-from rif.core.lights import DirectionalLight, Light, LightError, PointLight, intensity_for_channels
+from rif.core.lights import DirectionalLight, Light, LightError, intensity_for_channels
 
 POLICIES = ("clamp", "zero")
 # Grid coordinates this close to an integer are that integer: q = q0 + i*dq rounds,
@@ -59,8 +60,9 @@ def bilinear_weights(grid: LightGrid, q: float, r: float, policy: str = "clamp")
     return i0, j0, fi - i0, fj - j0, inside
 
 
-def sample_weights(field: Field, lights: Sequence[PointLight], policy: str = "clamp"):
-    """Superposed interpolation weights of on-plane lights, per sample and channel.
+def sample_weights(field: Field, lights: Sequence[Light], policy: str = "clamp"):
+    """Superposed interpolation weights of lights that need no depth (on-plane point
+    lights; directional lights on a directional field), per sample and channel.
 
     Returns ``(weights, all_inside)``: float64 ``(nr, nq, C)`` so that the relit image
     is ``sum_{j,i} weights[j, i] * samples[j, i]``, and whether every light was inside.
@@ -70,7 +72,10 @@ def sample_weights(field: Field, lights: Sequence[PointLight], policy: str = "cl
     all_inside = True
     for light in lights:
         power = intensity_for_channels(light, c)
-        i0, j0, wq, wr, inside = bilinear_weights(field.grid, *light.position[:2], policy)
+        where = grid_query(light, field.light_kind)
+        if where is None:
+            raise LightError(f"{light!r} needs depth on a {field.light_kind} field")
+        i0, j0, wq, wr, inside = bilinear_weights(field.grid, *where, policy)
         all_inside &= inside
         if not inside and policy == "zero":
             continue
@@ -251,8 +256,8 @@ def _relight(field: Field, lights: Sequence[Light], policy: str, dtype, surface)
         raise ValueError(f"relight dtype must be float32 or float64, not {dtype}")
     if policy not in POLICIES:
         raise ValueError(f"out-of-grid policy must be one of {POLICIES}, not {policy!r}")
-    on_plane = [x for x in lights if isinstance(x, PointLight) and x.on_plane]
-    off_plane = [x for x in lights if not (isinstance(x, PointLight) and x.on_plane)]
+    on_plane = [x for x in lights if grid_query(x, field.light_kind) is not None]
+    off_plane = [x for x in lights if grid_query(x, field.light_kind) is None]
     h, w, c = field.shape
     image = np.zeros((h, w, c), dtype)
     coverage = np.ones((h, w), bool) if field.mask is None else field.mask.copy()
@@ -264,11 +269,14 @@ def _relight(field: Field, lights: Sequence[Light], policy: str, dtype, surface)
     if off_plane:
         points, valid = surface()
         coverage &= valid
+        directional = field.light_kind == "directional"
         for light in off_plane:
-            qr, factor, lit = plane_query(points, light)
+            qr, factor, lit = (point_query if directional else plane_query)(points, light)
             values, inside = gather_bilinear(field, qr, policy, dtype)
-            # Outside the grid the query's own gain means nothing (and may be inf).
-            outside_gain = clamped_gain(field.grid, points, light, qr) if policy == "clamp" else 0.0
+            # Outside the grid the query's own gain means nothing (and may be inf), except
+            # on a directional field, whose edge sample has unit irradiance too.
+            outside_gain = (factor if directional else clamped_gain(field.grid, points, light, qr)
+                            ) if policy == "clamp" else 0.0
             factor = np.where(inside, factor, outside_gain)
             usable = valid & lit
             scale = np.where(usable, factor, 0.0)[..., None] * intensity_for_channels(light, c)

@@ -22,9 +22,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from rif.errors import InputError
+from rif.core.directional import grid_query
 from rif.core.field import Field
 from rif.core.layers import LayeredDepth, pixel_geometry
-from rif.core.lights import DirectionalLight, Light, LightError, PointLight, intensity_for_channels
+from rif.core.lights import DirectionalLight, Light, LightError, intensity_for_channels
 from rif.core.relight import POLICIES, Relit
 from rif.gl.programs import get_program, set_uniform
 from rif.gl.textures import (
@@ -40,18 +41,20 @@ LIGHT_BATCH = 256  # lights per draw: 2 vec4 each, within GL 3.3's 1024 fragment
 VERTEX, FRAGMENT = "fullscreen.vert", "relight.frag"
 
 
-def needs_depth(light: Light) -> bool:
-    """Whether a light is off the qr plane or directional (relit from depth)."""
-    return not (isinstance(light, PointLight) and light.on_plane)
+def needs_depth(light: Light, light_kind: str = "point") -> bool:
+    """Whether a light is relit from depth: on a point field, one off the qr plane or
+    directional; on a directional field, a point light (``rif.core.directional``)."""
+    return grid_query(light, light_kind) is None
 
 
-def light_uniforms(lights: Sequence[Light], channels: int, offplane: bool = False
-                   ) -> tuple[np.ndarray, np.ndarray]:
+def light_uniforms(lights: Sequence[Light], channels: int, offplane: bool = False,
+                   light_kind: str = "point") -> tuple[np.ndarray, np.ndarray]:
     """The ``u_light_position`` / ``u_light_intensity`` arrays of ``lights``.
 
     Returns float32 ``(n, 4)`` homogeneous positions (``w = 1`` point at ``(q, r, z)``,
-    ``w = 0`` directional, ``xyz`` the unit direction towards the light) and float32
-    ``(n, 3)`` RGB intensities (a scalar repeated).
+    ``w = 0`` directional, ``xyz`` the unit direction towards the light; on a directional
+    field ``light_kind="directional"``, ``(u, v, 0, 0)``: its grid coordinates, computed
+    here in float64) and float32 ``(n, 3)`` RGB intensities (a scalar repeated).
 
     Raises
     ------
@@ -61,12 +64,14 @@ def light_uniforms(lights: Sequence[Light], channels: int, offplane: bool = Fals
     position = np.zeros((len(lights), 4), np.float32)
     intensity = np.zeros((len(lights), 3), np.float32)
     for n, light in enumerate(lights):
-        if needs_depth(light) and not offplane:
+        if needs_depth(light, light_kind) and not offplane:
             raise LightError(
-                f"{light!r} is not on the qr plane: off-plane and directional lights need "
-                "depth (a program compiled with DEPTH_MODE != 0)"
+                f"{light!r} needs depth on a {light_kind} field (a program compiled with "
+                "DEPTH_MODE != 0)"
             )
-        if isinstance(light, DirectionalLight):
+        if isinstance(light, DirectionalLight) and light_kind == "directional":
+            position[n] = (*grid_query(light, light_kind), 0.0, 0.0)
+        elif isinstance(light, DirectionalLight):
             position[n] = (*light.direction, 0.0)
         else:
             position[n] = (*light.position, 1.0)
@@ -157,6 +162,7 @@ class GLRelighter:
             "POLICY_ZERO": int(policy == "zero"),
             "VARIANT_EXACT": int(self.variant == "exact"),
             "HAS_MASK": int(self._mask is not None),
+            "FIELD_DIRECTIONAL": int(self.field.light_kind == "directional"),
         }
         prog = get_program(self.ctx, VERTEX, FRAGMENT, defines)
         if prog not in self._vaos:
@@ -245,8 +251,9 @@ class GLRelighter:
         """
         if policy not in POLICIES:
             raise ValueError(f"out-of-grid policy must be one of {POLICIES}, not {policy!r}")
-        offplane = any(needs_depth(x) for x in lights)
-        position, intensity = light_uniforms(lights, self.channels, offplane=offplane)
+        kind = self.field.light_kind
+        offplane = any(needs_depth(x, kind) for x in lights)
+        position, intensity = light_uniforms(lights, self.channels, offplane, kind)
         textures = self._ensure_depth(depth) if offplane else None
         prog, vao = self._program(len(lights), policy, textures.mode if textures else "none")
         size = prog["u_light_position"].array_length if "u_light_position" in prog else 1

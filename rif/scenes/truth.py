@@ -102,8 +102,8 @@ def light_geometry(points: np.ndarray, light: Light) -> tuple[np.ndarray, np.nda
     for a directional light).
     """
     if isinstance(light, DirectionalLight):
-        p = len(points)
-        return (np.broadcast_to(np.array(light.direction), (p, 3)), np.ones(p), np.full(p, np.inf))
+        l, irr, dist = direction_geometry(points, np.array([light.direction]))
+        return l[0], irr[0], dist[0]
     if not isinstance(light, PointLight):
         raise InputError(f"not a light: {light!r}")
     l, irr, dist = point_geometry(points, np.array([light.position]))
@@ -171,13 +171,24 @@ def _batches(count: int, pixels: int) -> Iterable[slice]:
         yield slice(s, min(s + step, count))
 
 
-def render_grid(scene: Scene, surf: Surface, positions: np.ndarray, progress: bool = False):
-    """Exposure under unit point lights at ``positions`` ``(N, 3)``, yielded per batch as
-    ``(slice, float64 (B, P, C))``."""
+def direction_geometry(points: np.ndarray, directions: np.ndarray):
+    """:func:`point_geometry` for unit directional lights: ``l`` ``(B, P, 3)`` (each
+    direction, normalised), irradiance ones ``(B, P)``, distance ``inf`` ``(B, P)``."""
+    w = directions / np.linalg.norm(directions, axis=-1, keepdims=True)
+    shape = (len(w), len(points))
+    return np.broadcast_to(w[:, None, :], (*shape, 3)), np.ones(shape), np.full(shape, np.inf)
+
+
+def render_grid(scene: Scene, surf: Surface, positions: np.ndarray, progress: bool = False,
+                light_kind: str = "point"):
+    """Exposure under unit point lights at ``positions`` ``(N, 3)`` (or, with
+    ``light_kind="directional"``, unit-irradiance directional lights towards
+    ``positions``), yielded per batch as ``(slice, float64 (B, P, C))``."""
+    geometry = direction_geometry if light_kind == "directional" else point_geometry
     bar = _progress(len(positions), progress)
     try:
         for sl in _batches(len(positions), surf.count):
-            l, irr, dist = point_geometry(surf.position, positions[sl])
+            l, irr, dist = geometry(surf.position, positions[sl])
             if scene.shadows:
                 for b in range(sl.stop - sl.start):
                     irr[b] *= visibility(scene, surf, l[b], dist[b])
@@ -198,30 +209,62 @@ def _progress(total: int, enabled: bool):
 
 
 def synthesize(scene: Scene, *, grid: LightGrid | None = None, precision: str = "float",
-               progress: bool = True, gbuf: GBuffer | None = None) -> Field:
+               progress: bool = True, gbuf: GBuffer | None = None,
+               light_kind: str = "point") -> Field:
     """Render every sample of the light grid (the scene's, or ``grid``) into a Field.
 
     Samples float32 ``(nr, nq, H, W, C)``; with ``precision="half"`` they are rounded to
     float16 and back (exactly what a half-precision file holds). ``depth`` is the
     G-buffer depth as float32 (``inf`` where nothing is seen), ``mask`` its coverage.
+    ``light_kind="directional"``: a directional field, ``grid`` (required) over
+    ``(u, v) = (w_x / -w_z, w_y / -w_z)``, unit-irradiance samples (``rif.core.directional``),
+    ``I_max`` from :func:`directional_defaults`.
     """
     if precision not in PRECISIONS:
         raise InputError(f"precision must be one of {PRECISIONS}, not {precision!r}")
+    if light_kind == "directional" and grid is None:
+        raise InputError("a directional field needs its (u, v) grid: the scene's grid is "
+                         "of light positions")
     grid = grid or scene.grid
     gbuf = gbuf if gbuf is not None else gbuffer(scene)
     surf = surface(scene, gbuf)
     h, w, c = scene.camera.height, scene.camera.width, scene.channels
     samples = np.zeros((grid.nr, grid.nq, h * w, c), np.float32)
     flat = samples.reshape(grid.count, h * w, c)
-    positions = grid.positions().reshape(-1, 3)
-    for sl, e in render_grid(scene, surf, positions, progress):
+    if light_kind == "directional":
+        uu, vv = np.meshgrid(grid.q, grid.r)
+        positions = np.stack([uu, vv, -np.ones_like(uu)], axis=-1).reshape(-1, 3)
+    else:
+        positions = grid.positions().reshape(-1, 3)
+    for sl, e in render_grid(scene, surf, positions, progress, light_kind):
         flat[sl][:, surf.pixel] = e
     if precision == "half":  # what a half file holds: scaled by 2^-s, rounded, scaled back
         scale = np.float32(2.0 ** half_scale_log2(samples))
         samples = (samples / scale).astype(np.float16).astype(np.float32) * scale
     meta = field_meta(scene, gbuf, precision, "rif.scenes.truth.synthesize")
-    return Field(samples.reshape(grid.nr, grid.nq, h, w, c), grid, scene.camera, scene.i_max,
-                 depth=gbuf.depth.astype(np.float32), mask=gbuf.coverage.copy(), meta=meta)
+    i_max = directional_defaults(scene, gbuf)[2] if light_kind == "directional" else scene.i_max
+    return Field(samples.reshape(grid.nr, grid.nq, h, w, c), grid, scene.camera, i_max,
+                 depth=gbuf.depth.astype(np.float32), mask=gbuf.coverage.copy(), meta=meta,
+                 light_kind=light_kind)
+
+
+def directional_defaults(scene: Scene, gbuf: GBuffer) -> tuple[tuple, tuple, float]:
+    """``(u_range, v_range, i_max)`` of a scene's directional field.
+
+    The ranges cover the directions of the scene's grid lights seen from the centroid of
+    the seen surface (``rif.core.directional.directions_seen``). ``I_max`` is the scene's
+    times ``z_c^2`` (``z_c`` the centroid's depth): a unit directional light gives the
+    irradiance of a unit point light ``z_c`` away times ``z_c^2``, so greylevels stay
+    comparable with the scene's point field.
+    """
+    from rif.core.directional import directions_seen
+
+    seen = gbuf.position[gbuf.coverage]
+    if not len(seen):
+        raise InputError(f"scene {scene.name!r} covers no pixel: no directions to sample")
+    centre = seen.mean(axis=0)
+    u_range, v_range = directions_seen(scene.grid, centre)
+    return u_range, v_range, float(f"{scene.i_max * centre[2] ** 2:.2g}")
 
 
 def field_meta(scene: Scene, gbuf: GBuffer, precision: str, generator: str) -> dict:
@@ -258,6 +301,7 @@ def suggest_i_max(scene: Scene, percentile: float = 99.9, max_lights: int | None
 
 
 __all__ = [
-    "Surface", "exposure", "light_geometry", "point_geometry", "reflect", "render_grid",
+    "Surface", "direction_geometry", "directional_defaults", "exposure", "light_geometry", "point_geometry", "reflect",
+    "render_grid",
     "suggest_i_max", "surface", "synthesize", "visibility",
 ]

@@ -32,7 +32,7 @@ from rif.theory.brdf import BRDF, Lafortune, Lambert
 from rif.errors import InputError
 from rif.theory.optimize import SearchResult, certified_max, pattern_search_rows
 
-__all__ = ["B2Result", "PhiDerivatives", "SamplingError", "ViewCone", "b2_numeric",
+__all__ = ["B2Result", "PhiDerivatives", "SamplingError", "ViewCone", "b2_directional", "b2_numeric",
            "check_depth", "is_isotropic", "phi_derivatives", "search", "spherical"]
 
 _HALF = math.pi / 2
@@ -296,11 +296,24 @@ class _Space:
 # --------------------------------------------------------------------------- objectives
 
 _AXIS = {"q": 0, "r": 1}
+_DIRECTION_AXIS = {"u": 0, "v": 1}  # a directional field's grid axes (plane at infinity)
+
+
+def _direction_d2(brdf: BRDF, args: tuple, L: np.ndarray, z: np.ndarray, ax: int) -> np.ndarray:
+    """``|d2E/du2|`` of a directional field's sample ``E = rho N·w`` over its grid
+    coordinate ``u = w_x / -w_z`` (or ``v``), from Phi's exact derivatives: the light at
+    ``P = A_xy + z (u, v)`` on the plane at distance ``z`` has direction ``w`` and
+    ``E = Phi d^2``, so ``d2E/du2 = z^2 (Phi_qq d^2 + 4 d L_x Phi_q + 2 Phi)`` (z-free)."""
+    t = _local_terms(brdf, *args, (ax,), 2)
+    d = args[3]
+    return np.abs(z * z * (t[f"d2_{ax}"] * d * d + 4 * d * L[:, ax] * t[f"d1_{ax}"]
+                           + 2 * t["value"]))
 
 
 def _objective(brdf: BRDF, space: _Space, what: str) -> Callable[[np.ndarray], np.ndarray]:
-    """``f(x) -> (n,)``: ``|d2Phi/dq2|`` ("q"), ``|d2Phi/dr2|`` ("r"), ``rho N·L`` ("b0")
-    or ``d^3 |grad_qr Phi|`` ("b1"); -1 where the configuration is not lit and visible."""
+    """``f(x) -> (n,)``: ``|d2Phi/dq2|`` ("q"), ``|d2Phi/dr2|`` ("r"), ``rho N·L`` ("b0"),
+    ``d^3 |grad_qr Phi|`` ("b1") or a directional sample's ``|d2E/du2|``, ``|d2E/dv2|``
+    ("u", "v"); -1 where the configuration is not lit and visible."""
 
     def f(x: np.ndarray) -> np.ndarray:
         out = np.full(x.shape[0], -1.0)
@@ -313,6 +326,8 @@ def _objective(brdf: BRDF, space: _Space, what: str) -> Callable[[np.ndarray], n
             if what in _AXIS:
                 t = _local_terms(brdf, *args, (_AXIS[what],), 2)
                 val = np.abs(t[f"d2_{_AXIS[what]}"])
+            elif what in _DIRECTION_AXIS:
+                val = _direction_d2(brdf, args, c["L"][ok], c["z"][ok], _DIRECTION_AXIS[what])
             elif what == "b0":
                 val = _local_terms(brdf, *args, (), 0)["b0"]
             else:
@@ -385,13 +400,14 @@ def search(brdf: BRDF, z_min: float, what: str = "q", views: ViewCone | None = N
     """The certified maximum of one quantity and its arg-max configuration.
 
     ``what``: ``"q"`` / ``"r"`` (``|d2Phi/dq2|``, ``|d2Phi/dr2|`` at depth ``z_min``),
-    ``"b0"`` (``rho N·L``), ``"b1"`` (``d^3 |grad_qr Phi|``). ``views``: ``None`` for any
+    ``"b0"`` (``rho N·L``), ``"b1"`` (``d^3 |grad_qr Phi|``), ``"u"`` / ``"v"`` (a
+    directional field's ``|d2E/du2|``, ``|d2E/dv2|``, independent of depth). ``views``: ``None`` for any
     view in the hemisphere, else a ViewCone. ``z_max`` also searches depth in
     ``[z_min, z_max]`` (to show the maximum sits at ``z_min``). Returns the SearchResult
     and the arg-max as a dict of world vectors (``describe``).
     """
-    if what not in ("q", "r", "b0", "b1"):
-        raise SamplingError(f"search quantity must be q, r, b0 or b1, not {what!r}")
+    if what not in ("q", "r", "b0", "b1", "u", "v"):
+        raise SamplingError(f"search quantity must be q, r, b0, b1, u or v, not {what!r}")
     z = check_depth(z_min)
     if z_max is not None and not z_max > z:
         raise SamplingError(f"z_max must be > z_min = {z:g}, not {z_max!r}")
@@ -427,3 +443,15 @@ def b2_numeric(brdf: BRDF, z_min: float, views: ViewCone | None = None,
     return B2Result(rq.value, rr.value, arg, rq.iterations + rr.iterations,
                     rq.converged and rr.converged, float(z_min), time.perf_counter() - t0,
                     aq, ar)
+
+
+def b2_directional(brdf: BRDF, views: ViewCone | None = None, seed: int | None = 0) -> B2Result:
+    """``max |d2E/du2|`` and ``max |d2E/dv2|`` of a directional field's samples
+    ``E = rho N·w`` over its grid coordinates ``(u, v)`` (``rif.core.directional``), over
+    lit, visible configurations; depth-free (``z_min`` is reported as 1)."""
+    t0 = time.perf_counter()
+    ru, au = search(brdf, 1.0, "u", views, seed=seed)
+    rv, av = search(brdf, 1.0, "v", views, seed=None if seed is None else seed + 1)
+    arg = au if ru.value >= rv.value else av
+    return B2Result(ru.value, rv.value, arg, ru.iterations + rv.iterations,
+                    ru.converged and rv.converged, 1.0, time.perf_counter() - t0, au, av)

@@ -26,15 +26,17 @@ from rif.theory.offplane import (
 )
 from rif.theory.optimize import REL_TOL, SearchResult, certified_max
 from rif.theory.phi import (
-    B2Result, PhiDerivatives, SamplingError, ViewCone, b2_numeric, check_depth, is_isotropic,
+    B2Result, PhiDerivatives, SamplingError, ViewCone, b2_directional, b2_numeric, check_depth,
+    is_isotropic,
     phi_derivatives, search, spherical,
 )
 
 __all__ = [
     "A_INF", "B1_COEF", "EQ2_COEF", "REL_TOL", "B2Result", "BoundReport", "DepthLayerError",
     "DepthLayers", "PhiDerivatives", "SamplingError", "SearchResult", "ViewCone",
-    "b0_b1_analytic", "b2_analytic", "b2_eq2", "b2_eq4", "b2_numeric", "bound",
-    "depth_error_bound", "depth_layers", "depth_layers_bisect", "dq_2d", "dq_paper", "dtheta",
+    "b0_b1_analytic", "b2_analytic", "b2_directional", "b2_eq2", "b2_eq4", "b2_numeric",
+    "bound", "depth_error_bound", "depth_layers", "depth_layers_bisect", "directional_bound",
+    "dq_2d", "dq_paper", "dtheta",
     "eps_from_tolerance", "geometric_depth", "layer_next", "phi_derivatives",
     "radiometric_depth", "scene_inputs", "scene_spacing", "search", "spacing_for",
 ]
@@ -208,6 +210,33 @@ def dtheta(eps: float, b2: float, z_min: float, c2: float = 1.0) -> float:
     return math.sqrt(8 * eps / (c2 * b2 * z_min**4))
 
 
+def directional_bound(brdf: BRDF, tolerance: float = 16.0, i_max: float = 1.0,
+                      views: ViewCone | np.ndarray | None = None, seed: int | None = 0,
+                      scale: float = 1.0, c2: float = 1.0) -> dict:
+    """The grid spacing of a directional field (``rif.core.directional``), JSON-ready.
+
+    The samples ``E = rho N·w`` are interpolated bilinearly in ``(u, v)``, so the 2D-safe
+    spacing is ``du = dv = sqrt(8 eps / (c2 (B2_u + B2_v)))`` with ``B2_u = max |d2E/du2|``
+    (certified search, ``rif.theory.phi.b2_directional``); ``du_paper`` is the 1D
+    ``sqrt(8 eps / (c2 max(B2_u, B2_v)))``. Since ``|dw| <= du`` (``dw/du`` has norm
+    ``sqrt(1 + v^2) / (1 + u^2 + v^2) <= 1``), neighbouring samples are at most ``du``
+    radians apart. ``dtheta_paper`` is Sec. 7's ``sqrt(8 eps / (c2 B2~))``, ``B2~`` the
+    point field's B2 at unit depth: the paper's small-angle reading, which the exact
+    ``B2_u`` differs from (Lambert: ``B2_u = rho``, ``B2~ = 3 rho``).
+    """
+    eps = eps_from_tolerance(tolerance, i_max)
+    vc = _views_of(views)
+    r = b2_directional(brdf, vc, seed)
+    b2u, b2v = r.B2 * scale, r.B2_r * scale
+    point = b2_numeric(brdf, 1.0, vc, seed)
+    b2_tilde = max(point.B2, point.B2_r) * scale
+    return {"B2_u": b2u, "B2_v": b2v, "du_2d": dq_2d(eps / c2, b2u, b2v),
+            "du_paper": dq_paper(eps / c2, max(b2u, b2v)), "B2_tilde": b2_tilde,
+            "dtheta_paper": dtheta(eps, b2_tilde, 1.0, c2), "c2": c2,
+            "converged": r.converged and point.converged, "argmax": r.argmax,
+            "seconds": r.seconds + point.seconds}
+
+
 # --------------------------------------------------------------------------- the report
 
 
@@ -366,7 +395,7 @@ def bound(brdf: BRDF, z_min: float, tolerance: float = 16.0, i_max: float = 1.0,
 def spacing_for(materials_brdfs: Sequence[BRDF], z_min: float, tolerance: float = 16.0,
                 i_max: float = 1.0, view_dirs: ViewCone | np.ndarray | None = None,
                 mode: str = "2d", seed: int | None = 0,
-                scales: Sequence[float] | None = None) -> float:
+                scales: Sequence[float] | None = None, light_kind: str = "point") -> float:
     """The light-grid spacing for a scene (``rif synth --spacing auto|paper``).
 
     ``mode="2d"``: ``min`` over materials of ``sqrt(8 eps / (B2_q + B2_r))`` (bilinear,
@@ -374,6 +403,8 @@ def spacing_for(materials_brdfs: Sequence[BRDF], z_min: float, tolerance: float 
     ``view_dirs``: ``None`` for any view, a ViewCone or directions ``(n, 3)``. Raises
     SamplingError if a material's search does not converge (no guaranteed spacing).
     ``scales``: per material, the factor on its BRDF (its colour's largest channel).
+    ``light_kind="directional"``: the ``(u, v)`` spacing of a directional field (B2 of
+    :func:`b2_directional`, depth-free: ``z_min`` is not used).
     """
     if mode not in ("2d", "paper"):
         raise SamplingError(f"spacing mode must be '2d' or 'paper', not {mode!r}")
@@ -388,7 +419,8 @@ def spacing_for(materials_brdfs: Sequence[BRDF], z_min: float, tolerance: float 
     for brdf, sc in zip(materials_brdfs, scales, strict=True):
         key = brdf.spec()
         if key not in seen:
-            seen[key] = b2_numeric(brdf, z_min, vc, seed)
+            seen[key] = (b2_directional(brdf, vc, seed) if light_kind == "directional"
+                         else b2_numeric(brdf, z_min, vc, seed))
         r = seen[key]
         r = replace(r, B2=r.B2 * sc, B2_r=r.B2_r * sc)
         if not r.converged:
@@ -418,14 +450,17 @@ def scene_inputs(scene, gbuf, any_view: bool = False) -> tuple[list, float, View
 
 
 def scene_spacing(scene, gbuf, tolerance: float = 16.0, mode: str = "2d",
-                  any_view: bool = False, seed: int | None = 0) -> tuple[float, dict]:
+                  any_view: bool = False, seed: int | None = 0,
+                  light_kind: str = "point") -> tuple[float, dict]:
     """``(spacing, why)`` for ``rif synth --spacing auto|paper``: :func:`spacing_for` over
     the scene's materials at its ``z_min`` and ``I_max``, views from its camera; ``why``
-    holds the inputs (JSON-ready scalars)."""
+    holds the inputs (JSON-ready scalars). ``light_kind="directional"``: the ``(u, v)``
+    spacing of a directional field."""
     mats, z_min, views = scene_inputs(scene, gbuf, any_view)
     step = spacing_for([b for b, _ in mats], z_min, tolerance, scene.i_max, views, mode, seed,
-                       scales=[s for _, s in mats])
-    why = {"spacing_bound": step, "bound_mode": mode, "z_min": z_min, "i_max": scene.i_max,
+                       scales=[s for _, s in mats], light_kind=light_kind)
+    why = {"spacing_bound": step, "bound_mode": mode, "light_kind": light_kind,
+           "z_min": z_min, "i_max": scene.i_max,
            "tolerance": tolerance, "eps": eps_from_tolerance(tolerance, scene.i_max),
            "views": _describe_views(views),
            "materials": ", ".join(sorted({b.spec() for b, _ in mats}))}

@@ -4,10 +4,15 @@
 // refuses such lights before drawing unless a program includes the off-plane feature.
 
 #include "include/lights.glsl"
+#include "include/directional_field.glsl"
 
 bool light_query_onplane(int l, out vec2 qr, out float gain) {
+#if FIELD_DIRECTIONAL
+    return direction_query_grid(l, qr, gain);  // a directional field: directional lights
+#else
     vec4 p = u_light_position[l];
     qr = p.xy;
     gain = 1.0;
     return p.w != 0.0 && p.z == 0.0;
+#endif
 }

@@ -18,6 +18,7 @@
 
 #include "include/lights.glsl"
 #include "include/bilinear_weights.glsl"  // the grid, for clamped_gain
+#include "include/directional_field.glsl"
 
 #define DEPTH_MODE 0
 
@@ -72,6 +73,9 @@ bool surface_point(out vec3 A) {
 // (|A q*| / |A L|)^2 or |A q*|^2. False where a point light is not on the camera's
 // side of A (L_z >= A_z): that pixel is unlit by it and not covered.
 bool light_query_offplane(int l, vec3 A, out vec2 qr, out float gain) {
+#if FIELD_DIRECTIONAL
+    return direction_query_point(l, A, qr, gain);
+#endif
     vec4 p = u_light_position[l];
     if (p.w == 0.0) {
         float s = -A.z / p.z;
@@ -95,6 +99,10 @@ bool light_query_offplane(int l, vec3 A, out vec2 qr, out float gain) {
 // carries the falloff 1/|A q_c|^2, so the gain is taken from q_c, not q*: exact inside
 // the grid (q_c = q*) and bounded outside (rif.core.relight.clamped_gain).
 float clamped_gain(int l, vec3 A, vec2 qr) {
+#if FIELD_DIRECTIONAL
+    vec3 ap = u_light_position[l].xyz - A;  // unit irradiance at every sample, edge included
+    return 1.0 / dot(ap, ap);
+#endif
     vec2 last = u_grid_origin + u_grid_spacing * vec2(u_grid_size - 1);
     vec2 qc = clamp(qr, u_grid_origin, last);
     vec3 aq = vec3(qc - A.xy, -A.z);
