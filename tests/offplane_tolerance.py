@@ -48,6 +48,7 @@ import numpy as np
 
 import rif
 from rif.gl.textures import storage_exponent
+from rif.core.directional import coords_direction, grid_query
 from rif.core.layers import LayeredDepth
 from rif.core.lights import DirectionalLight, PointLight
 from rif.scenes.scene import list_presets, load_scene
@@ -134,6 +135,28 @@ def _query(light, A, dA):
     return q, gain, dq, dgain, lit, ambiguous
 
 
+def _direction_query(light, A, dA):
+    """:func:`_query` on a directional field (``rif.core.directional.point_query``):
+    ``al = L - A``, ``g = -al_z``, ``(u, v) = al_xy / g`` (``|duv| <= (|dal_xy| + |uv| |dg|)
+    / (g - |dg|) + DIV_ULPS u |uv|``), gain ``1 / |al|^2`` (relative ``2 |dal| / |al|``
+    plus the dot product's and the division's roundings); the same ambiguity of ``lit``."""
+    lp = np.asarray(light.position)
+    al = lp - A
+    dal = EPS32 * np.abs(lp) + dA + EPS32 * np.abs(al)
+    gap, dgap = -al[..., 2], dal[..., 2]
+    ambiguous = np.abs(gap) <= 2 * dgap
+    lit = gap > 0
+    safe = lit & ~ambiguous
+    g = np.where(safe, gap, 1.0)
+    uv = np.where(safe[..., None], al[..., :2] / g[..., None], 0.0)
+    duv = np.where(safe[..., None], (dal[..., :2] + np.abs(uv) * dgap[..., None])
+                   / np.maximum(g - dgap, 1e-300)[..., None], 0.0) + DIV_ULPS * EPS32 * np.abs(uv)
+    norm = np.linalg.norm(al, axis=-1)
+    gain = np.where(safe, 1.0 / np.maximum(norm, 1e-300) ** 2, 0.0)
+    rel = 2 * np.linalg.norm(dal, axis=-1) / np.maximum(norm, 1e-300) + (3 + DIV_ULPS) * EPS32
+    return uv, gain, duv, gain * rel, lit, ambiguous
+
+
 def _clamped_gain(g, light, A, dA, qr, dq, gain, dgain):
     """Under clamp, outside the grid the gain is ``|A q_c|^2 / |A L|^2`` (or ``|A q_c|^2``)
     from the clamped point (rif.core.relight.clamped_gain); clamping is 1-Lipschitz, so q_c's
@@ -188,7 +211,8 @@ def gl_bound(field: rif.Field, lights, depth, variant: str, precision: str, rend
     tol = np.zeros(shape)
     ambiguous = np.zeros(shape, bool)
     powers = np.zeros(shape)
-    need = [x for x in lights if not (isinstance(x, PointLight) and x.on_plane)]
+    kind = field.light_kind
+    need = [x for x in lights if grid_query(x, kind) is None]
     if need:
         a = np.asarray(field.depth if depth is None else depth, np.float64)
         valid = np.isfinite(a) & (a > 0)
@@ -205,17 +229,19 @@ def gl_bound(field: rif.Field, lights, depth, variant: str, precision: str, rend
               + (np.abs(a) * dv)[..., None] + np.abs(rays) * da[..., None])
     for light in lights:
         power = float(np.max(light.intensity))
-        if isinstance(light, PointLight) and light.on_plane:
-            q = np.full(shape, light.position[0])
-            r = np.full(shape, light.position[1])
+        where = grid_query(light, kind)
+        if where is not None:  # read at its own grid point, rounded to float32 once
+            q = np.full(shape, where[0])
+            r = np.full(shape, where[1])
             dq = np.zeros((*shape, 2))
             gain, dgain, usable = np.ones(shape), np.zeros(shape), np.ones(shape, bool)
         else:
-            qr, gain, dq, dgain, lit, amb = _query(light, A, dA)
+            query = _direction_query if kind == "directional" else _query
+            qr, gain, dq, dgain, lit, amb = query(light, A, dA)
             q, r = qr[..., 0], qr[..., 1]
             ambiguous |= valid & amb
             usable = valid & lit
-            if policy == "clamp":
+            if policy == "clamp" and kind == "point":  # directional: the gain stays
                 gain, dgain = _clamped_gain(g, light, A, dA, qr, dq, gain, dgain)
         fq, fr, err = _onplane_error(field, q, r, d_q, d_r, top, spread, variant, precision,
                                      renderer)
@@ -274,6 +300,44 @@ def preset_fields() -> tuple[tuple[str, rif.Field], ...]:
     return tuple(out)
 
 
+@functools.cache
+def directional_preset_fields() -> tuple[tuple[str, rif.Field], ...]:
+    """Every preset at 64x48 as a directional field with a 6x6 (u, v) grid over the
+    directions of its own grid's lights (computed once per session)."""
+    from rif.scenes.scene import gbuffer
+    from rif.scenes.truth import directional_defaults
+
+    out = []
+    for name in list_presets():
+        scene = load_scene(name).with_resolution(64, 48)
+        gbuf = gbuffer(scene)
+        u_range, v_range = directional_defaults(scene, gbuf)
+        grid = rif.LightGrid.covering(u_range, v_range, (u_range[1] - u_range[0]) / 5)
+        out.append((name, synthesize(scene, grid=grid, gbuf=gbuf, progress=False,
+                                     light_kind="directional")))
+    return tuple(out)
+
+
+def random_directional_field_lights(rng: np.random.Generator, field: rif.Field,
+                                    between: bool = False):
+    """Lights for a directional field: two directional lights over its (u, v) grid and a
+    little beyond (no depth), two point lights behind the plane and one on it (from
+    depth), scalar or RGB; ``between`` adds one in front of the plane (it lights only
+    the points beyond it)."""
+    g = field.grid
+    (ua, ub), (va, vb) = g.q_range, g.r_range
+    pad = 0.1 * np.array([ub - ua, vb - va])
+    lights = [DirectionalLight(tuple(coords_direction(rng.uniform(ua - pad[0], ub + pad[0]),
+                                                      rng.uniform(va - pad[1], vb + pad[1]))),
+                               _power(rng, field)) for _ in range(2)]
+    return lights + random_offplane_lights(rng, field, directional=0, between=between)
+
+
+def _power(rng: np.random.Generator, field: rif.Field):
+    rgb = field.shape[2] == 3 and rng.random() < 0.5
+    return rng.uniform(0.2, 2.0, 3) if rgb else float(rng.uniform(0.2, 2.0))
+
+
 def random_offplane_lights(rng: np.random.Generator, field: rif.Field, points: int = 2,
                            directional: int = 1, on_plane: int = 1, between: bool = False):
     """Off-plane point lights behind the plane (``z`` down to ``-z_min`` of the field's
@@ -293,8 +357,7 @@ def random_offplane_lights(rng: np.random.Generator, field: rif.Field, points: i
         return rng.uniform(qa - pad[0], qb + pad[0]), rng.uniform(ra - pad[1], rb + pad[1])
 
     def power():
-        rgb = field.shape[2] == 3 and rng.random() < 0.5
-        return rng.uniform(0.2, 2.0, 3) if rgb else float(rng.uniform(0.2, 2.0))
+        return _power(rng, field)
 
     lights = [PointLight((*qr(), -z_min * rng.uniform(0.05, 1.0)), power()) for _ in range(points)]
     for _ in range(directional):

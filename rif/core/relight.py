@@ -7,6 +7,10 @@ point lights and directional lights use depth: the line from the surface point
 ``E(q*) * (|A q*| / |A L|)^2 * I`` (or ``E(q*) * |A q*|^2 * E_dir``). Outside the grid
 a declared policy applies: ``clamp`` (to the edge sample) or ``zero`` (the light
 contributes nothing and the coverage mask says so).
+
+A directional field (``Field.light_kind == "directional"``, ``rif.core.directional``)
+swaps the roles: directional lights need no depth (interpolation at their ``(u, v)``),
+point lights read it from depth at the direction of ``L - A`` with gain ``1 / |AL|^2``.
 """
 
 from __future__ import annotations
@@ -231,7 +235,8 @@ def relight(
     ----------
     field : the reflected irradiance field.
     lights : point lights (on the qr plane, ``z = 0``, need no depth; off it, ``z != 0``)
-        and directional lights; intensities scalar or RGB.
+        and directional lights; intensities scalar or RGB. On a directional field the
+        directional lights need no depth and every point light needs it.
     policy : ``"clamp"`` or ``"zero"`` for queries outside the grid.
     dtype : ``np.float32`` or ``np.float64``, the arithmetic precision (geometry is
         always float64).

@@ -218,7 +218,7 @@ def synthesize(scene: Scene, *, grid: LightGrid | None = None, precision: str = 
     G-buffer depth as float32 (``inf`` where nothing is seen), ``mask`` its coverage.
     ``light_kind="directional"``: a directional field, ``grid`` (required) over
     ``(u, v) = (w_x / -w_z, w_y / -w_z)``, unit-irradiance samples (``rif.core.directional``),
-    ``I_max`` from :func:`directional_defaults`.
+    ``I_max`` by the presets' rule (:func:`i_max_rule`) over its own samples.
     """
     if precision not in PRECISIONS:
         raise InputError(f"precision must be one of {PRECISIONS}, not {precision!r}")
@@ -242,29 +242,26 @@ def synthesize(scene: Scene, *, grid: LightGrid | None = None, precision: str = 
         scale = np.float32(2.0 ** half_scale_log2(samples))
         samples = (samples / scale).astype(np.float16).astype(np.float32) * scale
     meta = field_meta(scene, gbuf, precision, "rif.scenes.truth.synthesize")
-    i_max = directional_defaults(scene, gbuf)[2] if light_kind == "directional" else scene.i_max
+    i_max = scene.i_max
+    if light_kind == "directional":  # the scene's I_max is for its point lights
+        covered = samples.reshape(grid.count, h * w, c)[:, gbuf.coverage.ravel()]
+        i_max = i_max_rule(covered.max(axis=-1).ravel(), scene.name)
     return Field(samples.reshape(grid.nr, grid.nq, h, w, c), grid, scene.camera, i_max,
                  depth=gbuf.depth.astype(np.float32), mask=gbuf.coverage.copy(), meta=meta,
                  light_kind=light_kind)
 
 
-def directional_defaults(scene: Scene, gbuf: GBuffer) -> tuple[tuple, tuple, float]:
-    """``(u_range, v_range, i_max)`` of a scene's directional field.
-
-    The ranges cover the directions of the scene's grid lights seen from the centroid of
-    the seen surface (``rif.core.directional.directions_seen``). ``I_max`` is the scene's
-    times ``z_c^2`` (``z_c`` the centroid's depth): a unit directional light gives the
-    irradiance of a unit point light ``z_c`` away times ``z_c^2``, so greylevels stay
-    comparable with the scene's point field.
-    """
+def directional_defaults(scene: Scene, gbuf: GBuffer) -> tuple[tuple, tuple]:
+    """``(u_range, v_range)`` of a scene's directional field: the directions of the
+    scene's grid lights seen from the centroid of the seen surface
+    (``rif.core.directional.directions_seen``)."""
     from rif.core.directional import directions_seen
 
     seen = gbuf.position[gbuf.coverage]
     if not len(seen):
         raise InputError(f"scene {scene.name!r} covers no pixel: no directions to sample")
     centre = seen.mean(axis=0)
-    u_range, v_range = directions_seen(scene.grid, centre)
-    return u_range, v_range, float(f"{scene.i_max * centre[2] ** 2:.2g}")
+    return directions_seen(scene.grid, centre)
 
 
 def field_meta(scene: Scene, gbuf: GBuffer, precision: str, generator: str) -> dict:
@@ -294,14 +291,21 @@ def suggest_i_max(scene: Scene, percentile: float = 99.9, max_lights: int | None
     values = [np.zeros(back * len(positions))]
     for _, e in render_grid(scene, surf, positions):
         values.append(e.max(axis=-1).ravel())
-    v = float(np.percentile(np.concatenate(values), percentile))
+    return i_max_rule(np.concatenate(values), scene.name, percentile)
+
+
+def i_max_rule(values: np.ndarray, name: str, percentile: float = 99.9) -> float:
+    """The ``percentile`` of exposures ``values`` rounded to 2 significant digits: the
+    presets' ``I_max`` rule (:func:`suggest_i_max`; a directional field's own)."""
+    v = float(np.percentile(values, percentile))
     if not v > 0:
-        raise InputError(f"scene {scene.name!r} is black under its grid lights; cannot pick I_max")
+        raise InputError(f"scene {name!r} is black under its grid lights; cannot pick I_max")
     return float(f"{v:.2g}")
 
 
 __all__ = [
-    "Surface", "direction_geometry", "directional_defaults", "exposure", "light_geometry", "point_geometry", "reflect",
+    "Surface", "direction_geometry", "directional_defaults", "exposure", "i_max_rule",
+    "light_geometry", "point_geometry", "reflect",
     "render_grid",
     "suggest_i_max", "surface", "synthesize", "visibility",
 ]
