@@ -9,6 +9,11 @@ layers (``--layers auto``: the paper's Eq. (6)/(7) for B0/B1 of the field's scen
 of ``--brdf``, at ``--tolerance`` greylevels; ``--layers N``: N layers uniform in
 radiometric depth).
 
+On a directional field (``rif info`` says ``directional``; ``rif synth
+--light-kind directional``) the roles swap: directional lights need nothing but the
+field (interpolation at their ``(u, v)``), every point light is relit from depth (the
+direction from the surface point to the light, gain ``1/|AL|^2``).
+
 Backends: ``gl`` (3D textures + GLSL, the default when an OpenGL 3.3 context can be
 made) or ``numpy`` (the float64/float32 reference). PNG output is linear greylevels
 ``255 * E / I_max`` unless ``--display srgb``.
@@ -24,6 +29,7 @@ import numpy as np
 from rif.errors import InputError
 from rif.io.fieldfile import read_field
 from rif.io.images import DISPLAYS, write_image
+from rif.core.directional import grid_query
 from rif.core.layers import DEFAULT_TOLERANCE, LayeredDepth, layer_depth, parse_layers
 from rif.core.lights import DirectionalLight, PointLight
 from rif.core.relight import POLICIES, NumpyRelighter
@@ -34,6 +40,10 @@ from ._common import add_json, add_lights, emit, lights_from
 LAYER_NOTE = ("depth layers bound the error of point lights behind the qr plane (Eq. (5): "
               "I x the tolerance); directional lights and lights in front of the plane are "
               "relit from the layer depth without that guarantee: use --layers exact for them")
+
+DIRECTIONAL_LAYER_NOTE = ("on a directional field the depth layers' Eq. (5) guarantee (derived "
+                          "for point fields) does not apply: point lights are relit from the "
+                          "layer depth without it; use --layers exact for a bounded error")
 
 
 def register(subparsers) -> None:
@@ -117,15 +127,19 @@ def read_depth_map(path: str | Path, shape: tuple[int, int]) -> np.ndarray:
 def _depth_for(args, field, lights) -> tuple[np.ndarray | LayeredDepth | None, dict]:
     """The depth the lights need (none for on-plane lights) and its JSON figures."""
     mode = parse_layers(args.layers)
-    if not any(not (isinstance(x, PointLight) and x.on_plane) for x in lights):
+    directional = field.light_kind == "directional"
+    if all(grid_query(x, field.light_kind) is not None for x in lights):
         return None, {"depth": None, "layers": None, "notes": []}
     depth = read_depth_map(args.depth, field.shape[:2]) if args.depth else None
     if depth is None and field.depth is None:
-        raise InputError("off-plane and directional lights need depth: the field has no Z "
-                         "channel; give --depth PATH or recover one with `rif depth`")
+        raise InputError(("point lights on a directional field" if directional else
+                          "off-plane and directional lights") + " need depth: the field has "
+                         "no Z channel; give --depth PATH or recover one with `rif depth`")
     chosen = layer_depth(field, mode, depth=depth, brdf=args.brdf, tolerance=args.tolerance)
     notes = []
-    if isinstance(chosen, LayeredDepth) and any(
+    if isinstance(chosen, LayeredDepth) and directional:
+        notes.append(DIRECTIONAL_LAYER_NOTE)
+    elif isinstance(chosen, LayeredDepth) and any(
             isinstance(x, DirectionalLight) or x.position[2] > 0 for x in lights):
         notes.append(LAYER_NOTE)
     figures = {"depth": str(args.depth) if args.depth else "field",
@@ -147,7 +161,7 @@ def run(args) -> int:
              "off_plane": sum(isinstance(x, PointLight) and not x.on_plane for x in lights),
              "directional": sum(isinstance(x, DirectionalLight) for x in lights)}
     figures = {"out": str(args.out), "backend": backend, "lights": len(lights),
-               "light_kinds": kinds, "coverage": covered,
+               "light_kinds": kinds, "field_kind": field.light_kind, "coverage": covered,
                "max_exposure": float(relit.image.max()), "i_max": field.i_max, **depth_figures}
     layers = depth_figures["layers"]
     note = f", {layers['layers']} depth layers" if isinstance(layers, dict) else ""

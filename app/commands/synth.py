@@ -3,6 +3,13 @@
 The light grid is the scene's own unless ``--spacing`` changes it: a number (scene
 units), ``auto`` (the 2D-safe sampling bound of the scene's materials at its z_min
 and tolerance), or ``paper`` (the paper's 1D bound, Eq. 3).
+
+``--light-kind directional`` renders a directional field instead: lights at infinity on
+a grid over ``(u, v) = (w_x / -w_z, w_y / -w_z)`` (``w`` the unit direction towards the
+light), unit irradiance. Its ``(u, v)`` range is ``--uv-range`` or the directions of the
+scene's grid lights seen from the centroid of the seen surface; its spacing defaults to
+``auto``, the 2D-safe bound on ``|d2E/du2|`` of the scene's materials (``rif bound
+--light-kind directional``); its I_max follows the presets' rule over its own samples.
 """
 
 from __future__ import annotations
@@ -47,6 +54,12 @@ def register(subparsers) -> None:
                    help="light spacing: a number, 'auto' (2D-safe bound) or 'paper' (Eq. 3)")
     p.add_argument("--tolerance", type=float, default=16.0,
                    help="tolerance in greylevels for --spacing auto|paper (default 16)")
+    p.add_argument("--light-kind", choices=("point", "directional"), default="point",
+                   help="point (lights on the qr plane, the default) or directional (lights "
+                        "at infinity over a (u, v) grid; default spacing auto)")
+    p.add_argument("--uv-range", default=None, metavar="U0,U1,V0,V1",
+                   help="directional: the (u, v) extent of the grid (default: the directions "
+                        "of the scene's grid lights from the surface's centroid)")
     add_resolution(p)
     p.add_argument("--precision", choices=PRECISIONS, default="float", help="sample storage")
     p.add_argument("--backend", choices=("numpy", "gl"), default="numpy",
@@ -55,15 +68,44 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def grid_for(scene, spacing: str | None, tolerance: float, gbuf) -> tuple[LightGrid, dict]:
-    """The light grid a synth run uses, and how its spacing was chosen."""
+def parse_uv_range(text: str | None) -> tuple[tuple[float, float], tuple[float, float]] | None:
+    """``U0,U1,V0,V1`` as ``((u0, u1), (v0, v1))``, or None."""
+    if text is None:
+        return None
+    try:
+        u0, u1, v0, v1 = (float(x) for x in text.split(","))
+    except ValueError:
+        raise InputError(f"--uv-range must be four numbers U0,U1,V0,V1, not {text!r}") from None
+    if not (u1 > u0 and v1 > v0):
+        raise InputError(f"--uv-range needs U1 > U0 and V1 > V0, not {text!r}")
+    return (u0, u1), (v0, v1)
+
+
+def directional_scene(scene, gbuf, ranges):
+    """The scene with the I_max of its directional lights over ``ranges``."""
+    from dataclasses import replace
+
+    from rif.scenes.truth import directional_i_max
+
+    return replace(scene, i_max=directional_i_max(scene, gbuf, *ranges))
+
+
+def grid_for(scene, spacing: str | None, tolerance: float, gbuf, light_kind: str = "point",
+             ranges: tuple | None = None) -> tuple[LightGrid, dict]:
+    """The light grid a synth run uses, and how its spacing was chosen. A directional
+    field's grid spans ``ranges`` (its ``(u, v)`` extent) and defaults to ``auto``."""
+    if light_kind == "directional":
+        spacing = "auto" if spacing is None else spacing
+    else:
+        ranges = (scene.grid.q_range, scene.grid.r_range)
     if spacing is None:
         return scene.grid, {"spacing_rule": "scene"}
     if spacing in ("auto", "paper"):
         from rif.theory.sampling import scene_spacing
 
         step, why = scene_spacing(scene, gbuf, tolerance=tolerance,
-                                  mode="2d" if spacing == "auto" else "paper")
+                                  mode="2d" if spacing == "auto" else "paper",
+                                  light_kind=light_kind)
     else:
         try:
             step = float(spacing)
@@ -72,7 +114,7 @@ def grid_for(scene, spacing: str | None, tolerance: float, gbuf) -> tuple[LightG
         why = {}
         if not step > 0:
             raise InputError(f"--spacing must be > 0, not {spacing}")
-    grid = LightGrid.covering(scene.grid.q_range, scene.grid.r_range, step)
+    grid = LightGrid.covering(*ranges, step)
     return grid, dict(why, spacing_rule=spacing, requested_spacing=step)
 
 
@@ -82,7 +124,19 @@ def run(args) -> int:
 
     scene = load_with_resolution(args.scene, args.resolution)
     gbuf = gbuffer(scene)
-    grid, why = grid_for(scene, args.spacing, args.tolerance, gbuf)
+    kind = args.light_kind
+    if kind == "directional" and args.backend == "gl":
+        raise InputError("--backend gl synthesises point fields only; use --backend numpy "
+                         "for --light-kind directional")
+    ranges = parse_uv_range(args.uv_range)
+    if kind == "directional":
+        from rif.scenes.truth import directional_defaults
+
+        ranges = ranges or directional_defaults(scene, gbuf)
+        scene = directional_scene(scene, gbuf, ranges)
+    elif ranges is not None:
+        raise InputError("--uv-range goes with --light-kind directional")
+    grid, why = grid_for(scene, args.spacing, args.tolerance, gbuf, kind, ranges)
     if grid.count > 40000:
         raise InputError(f"the grid would hold {grid.count} lights ({grid.nq}x{grid.nr}); "
                          "give a larger --spacing or a smaller scene grid")
@@ -93,7 +147,7 @@ def run(args) -> int:
         field = synthesize_gl(scene, grid=grid, gbuf=gbuf, progress=progress_enabled(args))
     else:
         field = synthesize(scene, grid=grid, precision=args.precision, gbuf=gbuf,
-                           progress=progress_enabled(args))
+                           progress=progress_enabled(args), light_kind=kind)
     seconds = time.perf_counter() - start
     write_field(args.out, field, precision=args.precision)
     figures = {"out": str(args.out), "scene": scene.name, "backend": args.backend,
@@ -101,8 +155,9 @@ def run(args) -> int:
                         "r0": grid.r0, "dr": grid.dr, "nr": grid.nr},
                "samples": grid.count, "seconds": seconds,
                "samples_per_second": grid.count / seconds if seconds > 0 else None,
-               "precision": args.precision, **why}
-    emit(args, figures, f"wrote {args.out}: {scene.name}, {grid.nq}x{grid.nr} lights "
-                        f"(dq {grid.dq:.4g}, dr {grid.dr:.4g}), {scene.camera.width}x"
+               "precision": args.precision, **why, "light_kind": kind, "i_max": field.i_max}
+    axes = ("du", "dv") if kind == "directional" else ("dq", "dr")
+    emit(args, figures, f"wrote {args.out}: {scene.name}, {grid.nq}x{grid.nr} {kind} lights "
+                        f"({axes[0]} {grid.dq:.4g}, {axes[1]} {grid.dr:.4g}), {scene.camera.width}x"
                         f"{scene.camera.height}, {seconds:.1f} s")
     return 0

@@ -217,8 +217,8 @@ def synthesize(scene: Scene, *, grid: LightGrid | None = None, precision: str = 
     float16 and back (exactly what a half-precision file holds). ``depth`` is the
     G-buffer depth as float32 (``inf`` where nothing is seen), ``mask`` its coverage.
     ``light_kind="directional"``: a directional field, ``grid`` (required) over
-    ``(u, v) = (w_x / -w_z, w_y / -w_z)``, unit-irradiance samples (``rif.core.directional``),
-    ``I_max`` by the presets' rule (:func:`i_max_rule`) over its own samples.
+    ``(u, v) = (w_x / -w_z, w_y / -w_z)``, unit-irradiance samples (``rif.core.directional``);
+    its ``I_max`` is the scene's (:func:`directional_i_max` gives one for its lights).
     """
     if precision not in PRECISIONS:
         raise InputError(f"precision must be one of {PRECISIONS}, not {precision!r}")
@@ -231,22 +231,14 @@ def synthesize(scene: Scene, *, grid: LightGrid | None = None, precision: str = 
     h, w, c = scene.camera.height, scene.camera.width, scene.channels
     samples = np.zeros((grid.nr, grid.nq, h * w, c), np.float32)
     flat = samples.reshape(grid.count, h * w, c)
-    if light_kind == "directional":
-        uu, vv = np.meshgrid(grid.q, grid.r)
-        positions = np.stack([uu, vv, -np.ones_like(uu)], axis=-1).reshape(-1, 3)
-    else:
-        positions = grid.positions().reshape(-1, 3)
+    positions = _grid_lights(grid, light_kind)
     for sl, e in render_grid(scene, surf, positions, progress, light_kind):
         flat[sl][:, surf.pixel] = e
     if precision == "half":  # what a half file holds: scaled by 2^-s, rounded, scaled back
         scale = np.float32(2.0 ** half_scale_log2(samples))
         samples = (samples / scale).astype(np.float16).astype(np.float32) * scale
     meta = field_meta(scene, gbuf, precision, "rif.scenes.truth.synthesize")
-    i_max = scene.i_max
-    if light_kind == "directional":  # the scene's I_max is for its point lights
-        covered = samples.reshape(grid.count, h * w, c)[:, gbuf.coverage.ravel()]
-        i_max = i_max_rule(covered.max(axis=-1).ravel(), scene.name)
-    return Field(samples.reshape(grid.nr, grid.nq, h, w, c), grid, scene.camera, i_max,
+    return Field(samples.reshape(grid.nr, grid.nq, h, w, c), grid, scene.camera, scene.i_max,
                  depth=gbuf.depth.astype(np.float32), mask=gbuf.coverage.copy(), meta=meta,
                  light_kind=light_kind)
 
@@ -262,6 +254,31 @@ def directional_defaults(scene: Scene, gbuf: GBuffer) -> tuple[tuple, tuple]:
         raise InputError(f"scene {scene.name!r} covers no pixel: no directions to sample")
     centre = seen.mean(axis=0)
     return directions_seen(scene.grid, centre)
+
+
+def _grid_lights(grid: LightGrid, light_kind: str) -> np.ndarray:
+    """Positions (point) or directions ``(u, v, -1)`` (directional) of a grid's lights,
+    float64 ``(N, 3)`` in sample order."""
+    if light_kind == "directional":
+        uu, vv = np.meshgrid(grid.q, grid.r)
+        return np.stack([uu, vv, -np.ones_like(uu)], axis=-1).reshape(-1, 3)
+    return grid.positions().reshape(-1, 3)
+
+
+def directional_i_max(scene: Scene, gbuf: GBuffer, u_range: tuple, v_range: tuple,
+                      lights: int = 9) -> float:
+    """The presets' ``I_max`` rule (:func:`suggest_i_max`) for unit directional lights on
+    a ``lights x lights`` grid over the ``(u, v)`` ranges: the scene's own ``I_max`` is for
+    unit point lights, whose irradiance ``1/d^2`` differs from a directional light's 1."""
+    grid = LightGrid(u_range[0], (u_range[1] - u_range[0]) / (lights - 1), lights,
+                     v_range[0], (v_range[1] - v_range[0]) / (lights - 1), lights)
+    surf = surface(scene, gbuf)
+    back = int(gbuf.coverage.sum()) - surf.count  # covered but facing away: exposure 0
+    values = [np.zeros(back * grid.count)]
+    for _, e in render_grid(scene, surf, _grid_lights(grid, "directional"),
+                            light_kind="directional"):
+        values.append(e.max(axis=-1).ravel())
+    return i_max_rule(np.concatenate(values), scene.name)
 
 
 def field_meta(scene: Scene, gbuf: GBuffer, precision: str, generator: str) -> dict:
@@ -304,7 +321,8 @@ def i_max_rule(values: np.ndarray, name: str, percentile: float = 99.9) -> float
 
 
 __all__ = [
-    "Surface", "direction_geometry", "directional_defaults", "exposure", "i_max_rule",
+    "Surface", "direction_geometry", "directional_defaults", "directional_i_max", "exposure",
+    "i_max_rule",
     "light_geometry", "point_geometry", "reflect",
     "render_grid",
     "suggest_i_max", "surface", "synthesize", "visibility",
