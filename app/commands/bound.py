@@ -5,6 +5,11 @@ numeric B2 = max |d2 Phi / dq2| (certified search), the analytic bounds (Lambert
 Eq. (2), Eq. (4), App. D's B0 and B1), the light spacing by Eq. (3) and the 2D-safe
 bilinear bound, the directional-source angle, the depth-error bound Eq. (5) and the
 depth layers of Sec. 5.1.
+
+With ``--light-kind directional``: the grid spacing of a directional field (lights at
+infinity over ``(u, v) = (w_x / -w_z, w_y / -w_z)``, unit irradiance), depth-free: the
+certified B2_u = max |d2E/du2| of its samples ``E = rho N·w``, the 2D-safe ``du = dv``
+(what ``rif synth --light-kind directional`` uses) and the paper's Sec. 7 ``dtheta``.
 """
 
 from __future__ import annotations
@@ -62,6 +67,9 @@ def register(subparsers) -> None:
     p.add_argument("--max-layers", type=int, default=10000, metavar="N",
                    help="most depth layers to list (default 10000)")
     p.add_argument("--seed", type=int, default=0, help="seed of the search (default 0)")
+    p.add_argument("--light-kind", choices=("point", "directional"), default="point",
+                   help="point (a qr-plane grid, the default) or directional (a (u, v) grid "
+                        "at infinity: du, dv and dtheta; no --zmin needed)")
     add_json(p)
     p.set_defaults(func=run)
 
@@ -78,8 +86,13 @@ def _from_scene(args) -> tuple[list, float, float, object]:
     if args.zmin is not None:
         raise BoundArgsError("--zmin goes with --brdf; with --scene z_min comes from the scene")
     sc = scene_mod.load_scene(args.scene)
-    mats, z_min, views = scene_inputs(sc, scene_mod.gbuffer(sc), args.any_view)
+    gbuf = scene_mod.gbuffer(sc)
+    mats, z_min, views = scene_inputs(sc, gbuf, args.any_view)
     i_max = args.imax if args.imax is not None else float(sc.i_max)
+    if args.imax is None and args.light_kind == "directional":  # what `rif synth` uses
+        from rif.scenes.truth import directional_defaults, directional_i_max
+
+        i_max = directional_i_max(sc, gbuf, *directional_defaults(sc, gbuf))
     return mats, z_min, i_max, views
 
 
@@ -89,9 +102,9 @@ def _inputs(args) -> tuple[list, float, float, object]:
 
     if args.scene is not None:
         return _from_scene(args)
-    if args.zmin is None:
+    if args.zmin is None and args.light_kind == "point":
         raise BoundArgsError("--brdf needs --zmin Z (the nearest depth from the qr plane, > 0)")
-    if not (math.isfinite(args.zmin) and args.zmin > 0):
+    if args.zmin is not None and not (math.isfinite(args.zmin) and args.zmin > 0):
         raise BoundArgsError(f"--zmin must be a finite depth > 0, not {args.zmin}")
     if not 0 <= args.view_cone < 90:
         raise BoundArgsError(f"--view-cone must be in [0, 90) degrees, not {args.view_cone}; "
@@ -112,6 +125,8 @@ def run(args) -> int:
     if args.max_layers < 1:
         raise BoundArgsError(f"--max-layers must be >= 1, not {args.max_layers}")
     brdfs, z_min, i_max, views = _inputs(args)
+    if args.light_kind == "directional":
+        return _run_directional(args, brdfs, i_max, views)
     reports, seen = [], set()
     for b, scale in brdfs:  # one report per distinct (BRDF, colour factor)
         if (b.spec(), scale) not in seen:
@@ -128,6 +143,45 @@ def run(args) -> int:
     emit(args, figures, _text(figures, args.imax is None and args.scene is None))
     if not all(r.converged for r in reports):
         print("rif bound: warning: the search did not converge; see notes", file=sys.stderr)
+    return 0
+
+
+def _run_directional(args, brdfs: list, i_max: float, views) -> int:
+    """``rif bound --light-kind directional``: the (u, v) spacing per material, the
+    smallest first."""
+    from rif.theory.sampling import directional_bound, eps_from_tolerance
+    from rif.theory.phi import ViewCone
+
+    reports = {}
+    for b, scale in brdfs:
+        if (b.spec(), scale) not in reports:
+            reports[b.spec(), scale] = dict(
+                directional_bound(b, args.tolerance, i_max, views, args.seed, scale),
+                brdf=b.spec(), scale=scale)
+    worst = min(reports.values(), key=lambda r: r["du_2d"])
+    vc = views if views is None or isinstance(views, ViewCone) else ViewCone.from_directions(views)
+    figures = dict(worst, light_kind="directional", tolerance=args.tolerance, i_max=i_max,
+                   eps=eps_from_tolerance(args.tolerance, i_max),
+                   views="any view" if vc is None else
+                   f"cone about ({', '.join(f'{x:.4g}' for x in vc.axis)}), half-angle "
+                   f"{math.degrees(vc.half_angle):.4g} deg",
+                   seconds=sum(r["seconds"] for r in reports.values()))
+    if len(reports) > 1:
+        figures["materials"] = [{k: r[k] for k in ("brdf", "scale", "B2_u", "B2_v", "du_2d")}
+                                for r in reports.values()]
+    rows = [("BRDF", figures["brdf"]), ("views", figures["views"]),
+            ("tolerance", f"{_g(args.tolerance)} greylevels; I_max {_g(i_max)}; "
+                          f"eps {_g(figures['eps'])}"),
+            ("B2_u, B2_v (d2E/du2)", f"{_g(worst['B2_u'])}, {_g(worst['B2_v'])}  "
+                                     f"(converged: {worst['converged']})"),
+            ("du = dv, 2D-safe", _g(worst["du_2d"])), ("du, 1D", _g(worst["du_paper"])),
+            ("dtheta (Sec. 7, rad)", f"{_g(worst['dtheta_paper'])}  (B2~ = "
+                                     f"{_g(worst['B2_tilde'])}, the point B2 at depth 1)"),
+            ("time", f"{figures['seconds']:.2f} s")]
+    width = max(len(k) for k, _ in rows)
+    emit(args, figures, "\n".join(f"{k:<{width}}  {v}" for k, v in rows))
+    if not worst["converged"]:
+        print("rif bound: warning: the search did not converge", file=sys.stderr)
     return 0
 
 

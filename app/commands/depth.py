@@ -4,6 +4,10 @@ Per pixel, every candidate depth along the viewing ray is scored by how well a
 near-light Lambertian model (albedo times normal, fitted by least squares, shadowed
 samples as one-sided constraints) explains the pixel's samples; the best layer wins.
 The output is the input field with its depth channel (Z) set, plus a confidence map.
+
+Point-light fields only: a directional field's samples ``E = rho N·w`` do not depend
+on where along its ray a pixel's surface lies (the scene scaled about the camera gives
+the same field), so no depth can be recovered from one; the command says so (exit 2).
 """
 
 from __future__ import annotations
@@ -102,13 +106,18 @@ def _reference(field, result) -> dict | None:
 
 
 def run(args) -> int:
-    from rif.recover.depth import DEFAULT_SUBDIVIDE, SHADOW_GREYLEVELS, candidate_depths, recover_depth
+    from rif.recover.depth import (
+        DEFAULT_SUBDIVIDE, DIRECTIONAL_UNIDENTIFIABLE, SHADOW_GREYLEVELS, candidate_depths,
+        recover_depth,
+    )
     from rif.io.fieldfile import read_field, write_field
     from rif.io.images import write_image
 
     layers_arg, zrange = parse_layers(args.layers), parse_zrange(args.zrange)
     _check_outputs(args)
     field = read_field(args.field)
+    if field.light_kind == "directional":
+        raise InputError(DIRECTIONAL_UNIDENTIFIABLE)
     layers = candidate_depths(field, layers_arg, zrange, brdf=args.brdf,
                               tolerance=args.tolerance)
     bar = None

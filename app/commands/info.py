@@ -25,6 +25,7 @@ def run(args) -> int:
         "channels": list(info["channels"]), "precision": info["precision"],
         "grid": {"q0": g.q0, "dq": g.dq, "nq": g.nq, "r0": g.r0, "dr": g.dr, "nr": g.nr},
         "samples": g.count,
+        "light_kind": info["light_kind"],
         "camera": {"K": cam.K, "R": cam.R, "C": cam.C},
         "i_max": info["i_max"],
         "has_depth": info["has_depth"], "has_mask": info["has_mask"],
@@ -35,11 +36,16 @@ def run(args) -> int:
         "meta": info["meta"],
     }
     (q0, q1), (r0, r1) = g.q_range, g.r_range
+    directional = info["light_kind"] == "directional"
+    q, r = ("u", "v") if directional else ("q", "r")
+    kind = ("directional: lights at infinity, (u, v) = (w_x/-w_z, w_y/-w_z), unit irradiance"
+            if directional else "point: unit point lights on the qr plane z = 0")
     text = "\n".join([
         f"field       {args.field}",
         f"image       {cam.width}x{cam.height}, channels {','.join(info['channels'])}, {info['precision']}",
-        f"light grid  {g.nq}x{g.nr} = {g.count} samples; q {q0:g}..{q1:g} step {g.dq:g}; "
-        f"r {r0:g}..{r1:g} step {g.dr:g}",
+        f"lights      {kind}",
+        f"light grid  {g.nq}x{g.nr} = {g.count} samples; {q} {q0:g}..{q1:g} step {g.dq:g}; "
+        f"{r} {r0:g}..{r1:g} step {g.dr:g}",
         f"camera      C = {cam.C.tolist()}, fx = {cam.K[0, 0]:.4g}, fy = {cam.K[1, 1]:.4g}, "
         f"cx = {cam.K[0, 2]:.4g}, cy = {cam.K[1, 2]:.4g}",
         f"I_max       {info['i_max']:g}",

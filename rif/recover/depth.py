@@ -65,6 +65,13 @@ from rif.errors import InputError
 from rif.core.field import Field
 
 SPACES = ("z", "radiometric")
+# A directional field's sample is E = rho(w, V) N·w: the pixel fixes V, the surface its
+# normal, and nothing depends on where along the ray the surface lies (the scene scaled
+# about the camera gives the same field), so every candidate depth scores the same.
+DIRECTIONAL_UNIDENTIFIABLE = (
+    "depth cannot be recovered from a directional field: its samples E = rho N·w depend on "
+    "each pixel's normal, not on where along its ray the surface lies (the scene scaled about "
+    "the camera gives the same field); give the depth of a point-light field or a depth map")
 # A sample is lit when it exceeds this many greylevels: well above float rounding,
 # below the faintest shading worth fitting; raise it to ~3 sigma for noisy captures.
 SHADOW_GREYLEVELS = 1.0
@@ -539,6 +546,8 @@ def recover_depth(
     min_lit : fewer lit samples leave a pixel undetermined.
     progress : called as ``progress(done, total)`` pixels after each chunk.
     """
+    if field.light_kind == "directional":
+        raise InputError(DIRECTIONAL_UNIDENTIFIABLE)
     _check_options(subdivide, shadow_greylevels, trim, min_lit)
     layers = candidate_depths(field) if candidates is None else candidates
     nr, nq, h, w, c = field.samples.shape
