@@ -21,7 +21,7 @@ from __future__ import annotations
 import glfw
 from imgui_bundle import imgui
 
-from .mapping import Layout, direction_under, light_pixel, plane_point
+from .mapping import Layout, direction_under, grid_direction_under, marker_pixel, plane_point
 from .state import DISPLAY_MODES, ActionError, ViewerState
 
 PICK_RADIUS = 12.0  # window units around a light's marker that grab it
@@ -123,10 +123,10 @@ class Input:
         self._drag_to(*self.cursor)
 
     def _pick(self) -> None:
-        cam, lay = self.state.field.camera, self.layout
+        lay = self.layout
         best, best_d = None, PICK_RADIUS
         for k, light in enumerate(self.state.lights):
-            at = light_pixel(cam, light)
+            at = marker_pixel(self.state.field, light)
             if at is None:
                 continue
             x, y = lay.image_to_window(*at)
@@ -147,7 +147,8 @@ class Input:
             return
         u, v = self.layout.window_to_image(x, y)
         if light.kind == "directional":
-            w = direction_under(state.field.camera, u, v)
+            w = (grid_direction_under(state.field, u, v) if state.field.light_kind ==
+                 "directional" else direction_under(state.field.camera, u, v))
             if w is not None:
                 self._try(lambda: state.set_light(None, direction=w))
             return

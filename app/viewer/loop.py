@@ -33,7 +33,7 @@ from . import script as scripting
 from .display import Display, depth_texels
 from .imgui_renderer import ImguiRenderer
 from .input import Input
-from .mapping import PANEL_WIDTH, Layout, compute_layout, light_pixel
+from .mapping import PANEL_WIDTH, Layout, compute_layout, marker_pixel
 from .panel import PanelInfo, draw_panel
 from .reference import Reference
 from .source import RelitSource
@@ -188,7 +188,7 @@ class Viewer:
         sx, sy = layout.fb_scale
         dl.push_clip_rect(imgui.ImVec2(x / sx, y / sy), imgui.ImVec2((x + w) / sx, (y + h) / sy))
         for k, light in enumerate(self.state.lights):
-            at = light_pixel(self.field.camera, light)
+            at = marker_pixel(self.field, light)
             if at is None:
                 continue
             p = imgui.ImVec2(*layout.image_to_window(*at))

@@ -19,6 +19,14 @@ along the ray (``w = -d``), the same head-on rule. When the light's plane is not
 front of the camera (``z_L <= C_z``: on the camera's plane every ray meets it at the
 camera centre, behind it no ray meets it) the drag says so and leaves the light;
 the panel's qr map, which maps the plane directly, still moves it.
+
+On a directional field (lights at infinity over a ``(u, v)`` grid, ``rif.core.directional``)
+a directional light is dragged over the grid instead: the image rectangle maps linearly
+onto the grid's ``(u, v)`` extent (left edge ``u0``, right edge ``u1``, top ``v0``, bottom
+``v1``; ``u`` grows with world x, which is right in the image, and ``v`` with world y,
+down), so one sweep across the image visits every sampled direction and the light
+points towards the side of the scene under the cursor; its marker is drawn at the inverse
+of that map. Point lights drag as on a point field.
 """
 
 from __future__ import annotations
@@ -28,7 +36,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rif.core.field import Camera
+from rif.core.directional import coords_direction, direction_coords
+from rif.core.field import Camera, Field
 
 from .state import MIN_DIRECTION_Z, LightState
 
@@ -128,6 +137,27 @@ def direction_under(camera: Camera, u: float, v: float) -> tuple[float, float, f
     w[2] = min(w[2], -MIN_DIRECTION_Z)
     w /= np.linalg.norm(w)
     return (float(w[0]), float(w[1]), float(w[2]))
+
+
+def grid_direction_under(field: Field, u: float, v: float) -> tuple[float, float, float]:
+    """On a directional field: the direction whose grid coordinates are pixel ``(u, v)``
+    mapped linearly from the image rectangle onto the grid's ``(u, v)`` extent."""
+    g, (w, h) = field.grid, (field.camera.width, field.camera.height)
+    (ua, ub), (va, vb) = g.q_range, g.r_range
+    gu = ua + (u + 0.5) / w * (ub - ua)
+    gv = va + (v + 0.5) / h * (vb - va)
+    return tuple(float(x) for x in coords_direction(gu, gv))
+
+
+def marker_pixel(field: Field, light: LightState) -> tuple[float, float] | None:
+    """Where a light's marker goes on ``field``'s image: :func:`light_pixel`, except a
+    directional light on a directional field (the inverse of :func:`grid_direction_under`)."""
+    if not (field.light_kind == "directional" and light.kind == "directional"):
+        return light_pixel(field.camera, light)
+    g, (w, h) = field.grid, (field.camera.width, field.camera.height)
+    (ua, ub), (va, vb) = g.q_range, g.r_range
+    gu, gv = direction_coords(light.direction)
+    return (float((gu - ua) / (ub - ua) * w - 0.5), float((gv - va) / (vb - va) * h - 0.5))
 
 
 def light_pixel(camera: Camera, light: LightState) -> tuple[float, float] | None:

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from imgui_bundle import imgui
 
+from rif.core.directional import coords_direction, direction_coords
 from rif.core.metrics import ErrorStats
 
 from .mapping import PANEL_WIDTH, Layout
@@ -153,10 +154,14 @@ def _qr_map(state: ViewerState) -> None:
 
     imgui.invisible_button("qrmap", imgui.ImVec2(width, height))
     light = state.selected_light()
-    if imgui.is_item_active() and light is not None and light.kind == "point":
+    on_grid = state.field.light_kind == "directional"  # the map is of (u, v) then
+    if imgui.is_item_active() and light is not None and (light.kind == "point") != on_grid:
         m = imgui.get_io().mouse_pos
         q, r = lo[0] + (m.x - origin.x) / scale, lo[1] + (m.y - origin.y) / scale
-        _act(state, state.move_light, q, r)
+        if on_grid:
+            _act(state, state.set_light, None, direction=list(coords_direction(q, r)))
+        else:
+            _act(state, state.move_light, q, r)
     dl = imgui.get_window_draw_list()
     g = state.field.grid
     dl.add_rect(origin, imgui.ImVec2(origin.x + width, origin.y + height),
@@ -176,8 +181,12 @@ def _qr_map(state: ViewerState) -> None:
     centre = to_px(*state.grid_centre())
     for k, item in enumerate(state.lights):
         col = imgui.IM_COL32(*(int(255 * min(1.0, c)) for c in item.colour), 255)
-        if item.kind == "point":
+        if item.kind == "directional" and on_grid:
+            at = to_px(*direction_coords(item.direction))
+        elif item.kind == "point" and not on_grid:
             at = to_px(*item.position[:2])
+        elif item.kind == "point":
+            continue  # a point light has no place on a (u, v) map
         else:  # the direction's footprint, one grid-width away from the centre
             w = np.asarray(item.direction)
             reach = 0.5 * (g.q_range[1] - g.q_range[0]) / max(1e-3, -w[2])

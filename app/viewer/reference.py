@@ -12,6 +12,7 @@ takes a while) runs once in a background thread; until it is done the panel says
 from __future__ import annotations
 
 import threading
+from dataclasses import replace
 from collections.abc import Sequence
 
 import numpy as np
@@ -87,7 +88,10 @@ class Reference:
             self.bound_note = "sampling bound: rif.theory.sampling.scene_spacing is not available"
             return
         try:
-            step, why = scene_spacing(self.scene, self.gbuf, tolerance=tolerance, mode="2d")
+            kind = self.field.light_kind  # a directional field: its (u, v) bound, its I_max
+            scene = self.scene if kind == "point" else replace(self.scene, i_max=self.field.i_max)
+            step, why = scene_spacing(scene, self.gbuf, tolerance=tolerance, mode="2d",
+                                      light_kind=kind)
         except Exception as exc:  # the bound is informative; the viewer carries on
             self.bound_note = f"sampling bound failed: {' '.join(str(exc).split())[:160]}"
             return

@@ -16,6 +16,7 @@ from dataclasses import field as dc_field
 import numpy as np
 
 from rif.errors import InputError
+from rif.core.directional import coords_direction
 from rif.core.field import Field
 from rif.core.lights import DirectionalLight, Light, PointLight
 
@@ -132,14 +133,22 @@ class ViewerState:
         return i
 
     # -- actions ---------------------------------------------------------------------
-    def add_light(self, kind: str = "point", position=None, direction=None, colour=None,
+    def add_light(self, kind: str | None = None, position=None, direction=None, colour=None,
                   intensity: float = 1.0) -> None:
-        """Add a light (default: a point light at the grid's centre) and select it."""
+        """Add a light and select it. Default: the kind the field samples (a point light
+        at the grid's centre; on a directional field, a directional light from the grid's
+        central direction)."""
         if len(self.lights) >= MAX_LIGHTS:
             raise ActionError(f"at most {MAX_LIGHTS} lights; remove one first")
         q, r = self.grid_centre()
         previous = self.selected
-        self.lights.append(LightState("point", [q, r, 0.0]))
+        if self.field.light_kind == "directional":
+            kind = kind or "directional"
+            centre = [float(x) for x in coords_direction(q, r)]
+            self.lights.append(LightState("directional", [0.0, 0.0, 0.0], centre))
+        else:
+            kind = kind or "point"
+            self.lights.append(LightState("point", [q, r, 0.0]))
         self.selected = len(self.lights) - 1
         try:
             self.set_light(None, kind=kind, position=position, direction=direction,
@@ -187,7 +196,12 @@ class ViewerState:
             if not (math.isfinite(float(intensity)) and float(intensity) >= 0):
                 raise ActionError(f"light intensity must be finite and >= 0, not {intensity}")
             new.intensity = float(intensity)
-        if self.field.depth is None and (new.kind == "directional" or new.position[2] != 0):
+        if self.field.depth is None and self.field.light_kind == "directional" \
+                and new.kind == "point":
+            raise ActionError("point lights on a directional field need depth and this field "
+                              "has none: use directional lights, or open a field with a Z channel")
+        if self.field.depth is None and self.field.light_kind == "point" and (
+                new.kind == "directional" or new.position[2] != 0):
             raise ActionError("off-plane and directional lights need depth and this field has "
                               "none: keep z = 0, or open a field with a Z channel")
         light.__dict__.update(new.__dict__)
