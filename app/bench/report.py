@@ -15,6 +15,10 @@ For each scene preset a matrix of configurations is measured on the same work in
   depth ``exact`` (the field's), ``auto`` (the paper's layers, Eq. 6/7) or ``N`` equal
   layers in ``z``; superposition of 1, 4 and 16 lights.
 
+- **field kind**: spacing ``dir-1x`` is a directional field (lights at infinity over a
+  ``(u, v)`` grid, ``rif.core.directional``) at its 2D-safe directional bound: directional
+  lights read it without depth, on- and off-plane point lights from each depth spec.
+
 The spacing sweep runs with one light per frame; superposition (4, 16) runs at 1x. A
 configuration that cannot run (no GL, a GL path without off-plane lights, layers that
 cannot be built) is kept with ``status = "unavailable"`` and the reason, never skipped.
@@ -47,11 +51,12 @@ import numpy as np
 
 from rif.errors import InputError
 from rif.core.field import Field
-from rif.core.lights import Light, PointLight
+from rif.core.directional import grid_query
+from rif.core.lights import Light
 from rif.core.metrics import DEFAULT_TOLERANCE, greylevel_error
 from rif.core.relight import Relit, relight
 from app.bench.report_scene import (
-    KINDS, SPACINGS, GridChoice, SceneWork, depth_for, frame_lights, frame_truth, prepare_scene,
+    DIRECTIONAL_LABEL, KINDS, SPACINGS, GridChoice, SceneWork, depth_for, frame_lights, frame_truth, prepare_scene,
     smooth_mask,
 )
 
@@ -128,6 +133,11 @@ class ReportOptions:
 # ----------------------------------------------------------------------------- runners
 
 
+def needs_depth(light: Light, light_kind: str) -> bool:
+    """Whether ``light`` is relit from depth on a field of ``light_kind``."""
+    return grid_query(light, light_kind) is None
+
+
 class Unavailable(Exception):  # noqa: N818 -- a status, not an error
     """A configuration that cannot run here; the message says why."""
 
@@ -180,7 +190,7 @@ class RifRunner(Runner):
     def relit(self, lights, depth):
         if self.gl is None:
             return relight(self.field, lights, policy=POLICY, dtype=self.dtype, depth=depth)
-        needs = any(not (isinstance(x, PointLight) and x.on_plane) for x in lights)
+        needs = any(needs_depth(x, self.field.light_kind) for x in lights)
         try:
             if needs:
                 return self.gl.relight(lights, policy=POLICY, depth=depth)
@@ -192,7 +202,7 @@ class RifRunner(Runner):
         if self.gl is None:
             self.relit(lights, depth)
             return
-        needs = any(not (isinstance(x, PointLight) and x.on_plane) for x in lights)
+        needs = any(needs_depth(x, self.field.light_kind) for x in lights)
         if needs and self._render_depth:
             self.gl.render(lights, POLICY, depth=depth)
         elif needs:  # a render() without depth: time the whole relight (readback included)
@@ -304,7 +314,7 @@ def measure_error(runner: Runner, work: SceneWork, kind: str, n: int, depth,
                               work.i_max)
         use = cov & ~bad
         values.append(err[use])
-        smooth.append(err[use & smooth_mask(work.gbuf, grid, lights)])
+        smooth.append(err[use & smooth_mask(work.gbuf, grid, lights, runner.field.light_kind)])
         covered.append(np.count_nonzero(cov) / max(1, np.count_nonzero(mask)))
     v, vs = np.concatenate(values), np.concatenate(smooth)
     if v.size == 0:
@@ -330,10 +340,13 @@ def config_cells(opts: ReportOptions, grids: dict[str, GridChoice]) -> list[dict
     cells = []
     lights = [(k, None) for k in opts.kinds if k == "on-plane"] + [
         (k, d) for k in opts.kinds if k != "on-plane" for d in opts.depths]
+    # on a directional field, directional lights need no depth and point lights need it
+    on_directional = [(k, None) for k in opts.kinds if k == "directional"] + [
+        (k, d) for k in opts.kinds if k != "directional" for d in opts.depths]
     for label in opts.spacings:
         counts = opts.counts if label == "1x" else tuple(c for c in opts.counts if c == 1)
         for method in opts.methods:
-            for kind, d in lights:
+            for kind, d in (on_directional if label == DIRECTIONAL_LABEL else lights):
                 for n in counts:
                     cells.append({"spacing": label, "method": method, "family": "rif",
                                   "kind": kind, "depth": d, "lights": n})
@@ -397,14 +410,16 @@ def _row(work: SceneWork, cell: dict) -> dict:
     """The row's description; ``bound`` is the 2D-safe on-plane error bound at the achieved
     spacing, ``n_e (max(dq, dr) / dq_2d)^2`` greylevels (RIF methods, on-plane lights)."""
     g = work.grids[cell["spacing"]]
-    ratio = max(g.grid.dq, g.grid.dr) / work.bounds["dq_2d"]
+    directional = cell["spacing"] == DIRECTIONAL_LABEL
+    ratio = max(g.grid.dq, g.grid.dr) / (g.bound if directional else work.bounds["dq_2d"])
+    no_depth = "directional" if directional else "on-plane"  # the kind read without depth
     bound = (work.bounds["tolerance"] * ratio**2
-             if cell["family"] == "rif" and cell["kind"] == "on-plane" else None)
+             if cell["family"] == "rif" and cell["kind"] == no_depth else None)
     return {"id": f"{work.name}/{config_id(cell)}", "scene": work.name, **cell,
             **_split_method(cell["method"]), "status": "ok", "reason": None,
             "grid": [g.grid.nq, g.grid.nr], "dq": g.grid.dq, "dr": g.grid.dr,
             "capped": g.stretch > 1.0, "achieved_over_bound": g.as_dict()["achieved_over_bound"],
-            "bound": bound}
+            "bound": bound, "field_kind": "directional" if directional else "point"}
 
 
 def measure_cell(work: SceneWork, cell: dict, runner: Runner, opts: ReportOptions,
@@ -413,7 +428,7 @@ def measure_cell(work: SceneWork, cell: dict, runner: Runner, opts: ReportOption
     row = _row(work, cell)
     depth, info = None, {}
     try:
-        if cell["kind"] != "on-plane":
+        if cell["depth"] is not None:
             depth, info = depth_for(work, runner.field, cell["depth"], opts.tolerance)
         row.update(measure_error(runner, work, cell["kind"], cell["lights"], depth,
                                  opts.tolerance))

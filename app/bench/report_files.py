@@ -42,7 +42,8 @@ from rif.io.atomic import atomic_path
 from rif.io.jsonable import plain
 
 KIND_ORDER = ("on-plane", "off-plane", "directional")
-SPACING_COLOURS = {"0.5x": "#1b9e77", "1x": "#d95f02", "2x": "#7570b3", "paper": "#e7298a"}
+SPACING_COLOURS = {"0.5x": "#1b9e77", "1x": "#d95f02", "2x": "#7570b3", "paper": "#e7298a",
+                   "dir-1x": "#66a61e"}
 BASELINE_COLOURS = {"ptm": "#444444", "hsh": "#999999"}
 MARKERS = {"numpy": "o", "gl": "s", "ptm": "^", "hsh": "v"}
 README_START, README_END = "<!-- report:headline:start -->", "<!-- report:headline:end -->"
@@ -102,13 +103,16 @@ HEADLINE_LIGHTS = ((("on-plane", None), ("off-plane", "exact"), ("off-plane", "a
 def headline_rows(report: dict, scene: str) -> list[dict]:
     """The headline selection, one light per frame: at 1x, ``HEADLINE_METHODS`` under
     ``HEADLINE_LIGHTS``; the on-plane spacing sweep of NumPy float32; the baselines on
-    on-plane lights (NumPy, both direction modes; GL half per pixel)."""
+    on-plane lights (NumPy, both direction modes; GL half per pixel); the directional
+    field (``dir-1x``, NumPy float32) under directional and exact-depth off-plane lights."""
     rows = [r for r in report["configs"] if r["scene"] == scene and r["lights"] == 1]
     pick = [r for m in HEADLINE_METHODS for kind, depth in HEADLINE_LIGHTS for r in rows
             if r["spacing"] == "1x" and r["method"] == m and (r["kind"], r["depth"])
             == (kind, depth)]
     pick += [r for lab in ("0.5x", "2x", "paper") for r in rows if r["spacing"] == lab
              and r["method"] == "numpy-float32" and r["kind"] == "on-plane"]
+    pick += [r for r in rows if r["spacing"] == "dir-1x" and r["method"] == "numpy-float32"
+             and (r["kind"], r["depth"]) in (("directional", None), ("off-plane", "exact"))]
     pick += [r for r in rows if r["family"] != "rif" and r["kind"] == "on-plane"
              and (r["backend"] == "numpy" or (r["variant"] == "per-pixel"
                                                and r["precision"] == "half"))]

@@ -20,7 +20,13 @@ from rif.core.field import Field, LightGrid
 from rif.core.lights import DirectionalLight, Light, PointLight
 from rif.core.metrics import DEFAULT_TOLERANCE
 
-SPACINGS = {"0.5x": ("2d", 0.5), "1x": ("2d", 1.0), "2x": ("2d", 2.0), "paper": ("paper", 1.0)}
+SPACINGS = {"0.5x": ("2d", 0.5), "1x": ("2d", 1.0), "2x": ("2d", 2.0), "paper": ("paper", 1.0),
+            "dir-1x": ("directional", 1.0)}
+# "dir-1x": a directional field (rif.core.directional) at its 2D-safe (u, v) bound, over
+# the directions of the scene's grid seen from the object centre; its I_max for the bound
+# is the scene's times z_c^2, as the directional pool's lights have irradiance
+# 1/|t - centre|^2 <= 1/z_c^2 (the centre's irradiance of a unit light at t).
+DIRECTIONAL_LABEL = "dir-1x"
 KINDS = ("on-plane", "off-plane", "directional")
 # Off-plane pool: half the lights behind the qr plane at z in -(0.05..1) z_c, half in front
 # at z in (0.05..0.5) z_min (never past the surface); z_c is the object centre's z.
@@ -79,13 +85,15 @@ class SceneWork:
         return float(self.scene.i_max)
 
     def field_for(self, label: str) -> Field:
-        """The field of spacing ``label`` (synthesised in float64, stored float32; cached)."""
+        """The field of spacing ``label`` (synthesised in float64, stored float32; cached);
+        ``DIRECTIONAL_LABEL``'s is a directional field."""
         if label not in self.fields:
             from rif.scenes.truth import synthesize
 
             t = time.perf_counter()
+            kind = "directional" if label == DIRECTIONAL_LABEL else "point"
             self.fields[label] = synthesize(self.scene, grid=self.grids[label].grid,
-                                            gbuf=self.gbuf, progress=False)
+                                            gbuf=self.gbuf, progress=False, light_kind=kind)
             self.seconds[f"synthesize_{label}"] = time.perf_counter() - t
         return self.fields[label]
 
@@ -109,6 +117,7 @@ def choose_grids(scene, bounds: dict, spacings: Sequence[str], max_axis: int
     ``max_axis`` samples per axis (the finest decides it)."""
     (qa, qb), (ra, rb) = scene.grid.q_range, scene.grid.r_range
     span = max(qb - qa, rb - ra)
+    spacings = [lab for lab in spacings if lab != DIRECTIONAL_LABEL]  # see directional_grid
     wanted = {lab: SPACINGS[lab][1] * bounds[SPACINGS[lab][0]] for lab in spacings}
     finest = min(wanted.values())
     stretch = max(1.0, span / (max_axis - 1) / finest)
@@ -119,6 +128,23 @@ def choose_grids(scene, bounds: dict, spacings: Sequence[str], max_axis: int
         out[lab] = GridChoice(lab, mode, factor, bounds[mode], wanted[lab] * stretch, stretch,
                               LightGrid.covering(scene.grid.q_range, scene.grid.r_range, step))
     return out
+
+
+def directional_grid(scene, gbuf, centre: np.ndarray, tolerance: float, max_axis: int
+                     ) -> GridChoice:
+    """``DIRECTIONAL_LABEL``'s grid: the directions of the scene's grid from ``centre`` at
+    the 2D-safe directional bound (``rif.theory.sampling.scene_spacing``), stretched to at
+    most ``max_axis`` samples per axis."""
+    from rif.core.directional import directions_seen
+    from rif.theory.sampling import scene_spacing
+
+    lit = replace(scene, i_max=scene.i_max * float(centre[2]) ** 2)
+    bound, _ = scene_spacing(lit, gbuf, tolerance, "2d", light_kind="directional")
+    (ua, ub), (va, vb) = ranges = directions_seen(scene.grid, centre)
+    stretch = max(1.0, max(ub - ua, vb - va) / (max_axis - 1) / bound)
+    grid = LightGrid.covering(*ranges, bound * stretch * (1 + 1e-9))
+    return GridChoice(DIRECTIONAL_LABEL, "directional", 1.0, bound, bound * stretch, stretch,
+                      grid)
 
 
 def _aim(rng: np.random.Generator, grid: LightGrid, n: int) -> np.ndarray:
@@ -195,6 +221,10 @@ def prepare_scene(name: str, rng: np.random.Generator, *, width: int | None = No
                   LightGrid(0.0, 1.0, 2, 0.0, 1.0, 2), scene.camera, scene.i_max,
                   depth=gbuf.depth.astype(np.float32), mask=gbuf.coverage)
     centre = object_centre(probe)
+    bounds = {"dq_2d": b2d, "dq_paper": bpaper, **why}
+    if DIRECTIONAL_LABEL in spacings:
+        grids[DIRECTIONAL_LABEL] = directional_grid(scene, gbuf, centre, tolerance, max_axis)
+        bounds["du_2d"] = grids[DIRECTIONAL_LABEL].bound
     pools_l = novel_lights(rng, scene.grid, centre, why["z_min"], frames)
     pools = {}
     for kind in kinds:
@@ -204,7 +234,6 @@ def prepare_scene(name: str, rng: np.random.Generator, *, width: int | None = No
     for kind in kinds:
         for n, sets in make_frames(rng, frames, frames, counts).items():
             frame_sets[(kind, n)] = sets
-    bounds = {"dq_2d": b2d, "dq_paper": bpaper, **why}
     return SceneWork(name, scene, gbuf, bounds, grids, pools, frame_sets, centre,
                      seconds={"bounds": t1 - t0, "truth": time.perf_counter() - t1})
 
@@ -223,14 +252,18 @@ def frame_lights(pool: LightPool, idx: np.ndarray) -> list[Light]:
 # ----------------------------------------------------------------------------- depth
 
 
-def smooth_mask(gbuf, grid: LightGrid, lights: Sequence[Light]) -> np.ndarray:
+def smooth_mask(gbuf, grid: LightGrid, lights: Sequence[Light], light_kind: str = "point"
+                ) -> np.ndarray:
     """Covered pixels whose interpolation stays on one side of every light's shadow edge:
     for each light, the four samples around the pixel's plane query (the light itself
     for an on-plane light, ``rif.core.relight.plane_query`` otherwise) are all lit or all unlit
     (``N . (sample - P) > 0``). There ``Phi`` is smooth and Eq. (1)'s bound applies; across
-    a terminator the error is O(dq) (DESIGN §4). bool ``(H, W)``."""
+    a terminator the error is O(dq) (docs/design.md). bool ``(H, W)``. A directional
+    field (``light_kind``) has its own mask (:func:`_smooth_directional`)."""
     from rif.core.relight import plane_query
 
+    if light_kind == "directional":
+        return _smooth_directional(gbuf, grid, lights)
     points, normals = gbuf.position, gbuf.normal
     ok = gbuf.coverage.copy()
     for light in lights:
@@ -248,6 +281,29 @@ def smooth_mask(gbuf, grid: LightGrid, lights: Sequence[Light]) -> np.ndarray:
                 dy = grid.r0 + (j0 + dj) * grid.dr - points[..., 1]
                 lit += (normals[..., 0] * dx + normals[..., 1] * dy
                         - normals[..., 2] * points[..., 2]) > 0
+        ok &= (lit == 0) | (lit == 4)
+    return ok
+
+
+def _smooth_directional(gbuf, grid: LightGrid, lights: Sequence[Light]) -> np.ndarray:
+    """:func:`smooth_mask` on a directional field: the four sample directions ``w`` around
+    each light's ``(u, v)`` query (its own, or the direction of ``L - A`` for a point light)
+    are all lit or all unlit (``N . w > 0``)."""
+    from rif.core.directional import coords_direction, grid_query, point_query
+
+    ok = gbuf.coverage.copy()
+    for light in lights:
+        where = grid_query(light, "directional")
+        uv = (np.broadcast_to(np.asarray(where), (*ok.shape, 2)) if where is not None
+              else point_query(gbuf.position, light)[0])
+        fi, fj = grid.index(uv[..., 0], uv[..., 1])
+        i0 = np.clip(np.floor(np.nan_to_num(fi)), 0, grid.nq - 2)
+        j0 = np.clip(np.floor(np.nan_to_num(fj)), 0, grid.nr - 2)
+        lit = np.zeros(ok.shape, np.int8)
+        for di in (0, 1):
+            for dj in (0, 1):
+                w = coords_direction(grid.q0 + (i0 + di) * grid.dq, grid.r0 + (j0 + dj) * grid.dr)
+                lit += np.einsum("hwk,hwk->hw", gbuf.normal, w) > 0
         ok &= (lit == 0) | (lit == 4)
     return ok
 

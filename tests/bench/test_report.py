@@ -218,3 +218,38 @@ def test_cli_bench_report_writes_the_outputs(tmp_path, capsys):
     assert {r["family"] for r in ok} == {"rif", "ptm", "hsh"}
     assert main(["bench", "report", "--scene", "no-such-scene", "--out", str(out)]) == 2
     assert "not a preset" in capsys.readouterr().err
+
+
+def test_directional_field_rows_measure_that_field(tmp_path):
+    """``dir-1x`` rows: a directional field at its directional bound; directional lights
+    read it without depth, point lights from depth; a row's error is recomputed here."""
+    seed = int(np.random.SeedSequence().entropy % 2**32)
+    print(f"[report-directional] seed = {seed}")
+    opts = report.ReportOptions(scenes=("lambert-sphere",), seed=seed, methods=("numpy-float64",),
+                                **{**TINY, "spacings": ("1x", "dir-1x"), "baselines": ()})
+    rep = report.run_report(opts, timer=_timer, bandwidth=lambda: 1e10, extreme=False)
+    rows = {(r["kind"], r["depth"]): r for r in rep["configs"] if r["spacing"] == "dir-1x"}
+    assert set(rows) == {("directional", None), ("on-plane", "exact"), ("on-plane", "2"),
+                         ("off-plane", "exact"), ("off-plane", "2")}
+    assert all(r["status"] == "ok" and r["field_kind"] == "directional" for r in rows.values())
+    g = rep["scenes"]["lambert-sphere"]["grids"]["dir-1x"]
+    assert g["bound_mode"] == "directional" and g["achieved_over_bound"] <= 1 + 1e-9
+    row = rows[("directional", None)]
+    assert row["bound"] is not None and row["max_smooth"] <= row["bound"] + 1e-9
+    # recompute the directional row's max error from scratch
+    rng = np.random.default_rng(seed)
+    work = report_scene.prepare_scene("lambert-sphere", rng, width=TINY["width"],
+                                      spacings=("1x", "dir-1x"), max_axis=TINY["max_axis"],
+                                      frames=TINY["frames"], counts=(1,))
+    grid = work.grids["dir-1x"].grid
+    assert [grid.nq, grid.nr] == row["grid"]
+    field = synthesize(work.scene, grid=grid, gbuf=work.gbuf, progress=False,
+                       light_kind="directional")
+    worst = 0.0
+    for light in work.pools["directional"].lights:
+        out = relight(field, [light], policy="zero", dtype=np.float64)
+        truth = exposure(work.scene, work.gbuf, [light])
+        use = out.coverage & work.gbuf.coverage
+        err = np.abs(out.image - truth).max(axis=-1)[use] * 255 / work.i_max
+        worst = max(worst, float(err.max(initial=0)))
+    assert np.isclose(worst, row["max"], rtol=REL), (worst, row["max"])
