@@ -258,53 +258,35 @@ def smooth_mask(gbuf, grid: LightGrid, lights: Sequence[Light], light_kind: str 
     for each light, the four samples around the pixel's plane query (the light itself
     for an on-plane light, ``rif.core.relight.plane_query`` otherwise) are all lit or all unlit
     (``N . (sample - P) > 0``). There ``Phi`` is smooth and Eq. (1)'s bound applies; across
-    a terminator the error is O(dq) (docs/design.md). bool ``(H, W)``. A directional
-    field (``light_kind``) has its own mask (:func:`_smooth_directional`)."""
+    a terminator the error is O(dq) (docs/design.md). bool ``(H, W)``. On a directional
+    field (``light_kind``) the query is a light's own ``(u, v)`` or the direction of
+    ``L - A`` (``rif.core.directional``), and a sample direction ``w`` is lit if ``N . w > 0``."""
+    from rif.core.directional import coords_direction, grid_query, point_query
     from rif.core.relight import plane_query
 
-    if light_kind == "directional":
-        return _smooth_directional(gbuf, grid, lights)
     points, normals = gbuf.position, gbuf.normal
+    if light_kind == "directional":
+        def lit(x, y):
+            return np.einsum("hwk,hwk->hw", normals, coords_direction(x, y)) > 0
+    else:
+        def lit(x, y):
+            return (normals[..., 0] * (x - points[..., 0]) + normals[..., 1] * (y - points[..., 1])
+                    - normals[..., 2] * points[..., 2]) > 0
     ok = gbuf.coverage.copy()
     for light in lights:
-        if isinstance(light, PointLight) and light.on_plane:
-            qr = np.broadcast_to(np.asarray(light.position[:2]), (*points.shape[:2], 2))
+        where = grid_query(light, light_kind)
+        if where is not None:
+            qr = np.broadcast_to(np.asarray(where), (*points.shape[:2], 2))
         else:
-            qr = plane_query(points, light)[0]
+            qr = (point_query if light_kind == "directional" else plane_query)(points, light)[0]
         fi, fj = grid.index(qr[..., 0], qr[..., 1])
         i0 = np.clip(np.floor(np.nan_to_num(fi)), 0, grid.nq - 2)
         j0 = np.clip(np.floor(np.nan_to_num(fj)), 0, grid.nr - 2)
-        lit = np.zeros(ok.shape, np.int8)
+        count = np.zeros(ok.shape, np.int8)
         for di in (0, 1):
             for dj in (0, 1):
-                dx = grid.q0 + (i0 + di) * grid.dq - points[..., 0]
-                dy = grid.r0 + (j0 + dj) * grid.dr - points[..., 1]
-                lit += (normals[..., 0] * dx + normals[..., 1] * dy
-                        - normals[..., 2] * points[..., 2]) > 0
-        ok &= (lit == 0) | (lit == 4)
-    return ok
-
-
-def _smooth_directional(gbuf, grid: LightGrid, lights: Sequence[Light]) -> np.ndarray:
-    """:func:`smooth_mask` on a directional field: the four sample directions ``w`` around
-    each light's ``(u, v)`` query (its own, or the direction of ``L - A`` for a point light)
-    are all lit or all unlit (``N . w > 0``)."""
-    from rif.core.directional import coords_direction, grid_query, point_query
-
-    ok = gbuf.coverage.copy()
-    for light in lights:
-        where = grid_query(light, "directional")
-        uv = (np.broadcast_to(np.asarray(where), (*ok.shape, 2)) if where is not None
-              else point_query(gbuf.position, light)[0])
-        fi, fj = grid.index(uv[..., 0], uv[..., 1])
-        i0 = np.clip(np.floor(np.nan_to_num(fi)), 0, grid.nq - 2)
-        j0 = np.clip(np.floor(np.nan_to_num(fj)), 0, grid.nr - 2)
-        lit = np.zeros(ok.shape, np.int8)
-        for di in (0, 1):
-            for dj in (0, 1):
-                w = coords_direction(grid.q0 + (i0 + di) * grid.dq, grid.r0 + (j0 + dj) * grid.dr)
-                lit += np.einsum("hwk,hwk->hw", gbuf.normal, w) > 0
-        ok &= (lit == 0) | (lit == 4)
+                count += lit(grid.q0 + (i0 + di) * grid.dq, grid.r0 + (j0 + dj) * grid.dr)
+        ok &= (count == 0) | (count == 4)
     return ok
 
 
