@@ -72,6 +72,18 @@ def test_synth_info_relight_and_bound_on_a_directional_field(tmp_path, capsys):
     assert 0 < grey[smooth].max() <= 16 * 0.8  # the tolerance the spacing was chosen for
 
 
+def test_bound_of_a_directional_brdf_needs_no_zmin(capsys):
+    out = _json(capsys, ["bound", "--brdf", "lambert:0.25", "--light-kind", "directional",
+                         "--imax", "0.5"])
+    eps = 16 / 255 * 0.5
+    assert np.isclose(out["B2_u"], 0.25, rtol=1e-6) and out["light_kind"] == "directional"
+    assert np.isclose(out["du_2d"], np.sqrt(8 * eps / (out["B2_u"] + out["B2_v"])))
+    assert np.isclose(out["B2_tilde"], 0.75, rtol=1e-6)  # the point B2 at depth 1: 3 rho
+    capsys.readouterr()
+    assert main(["bound", "--brdf", "lambert", "--light-kind", "point"]) == 2  # needs --zmin
+    assert "--zmin" in capsys.readouterr().err
+
+
 def test_depth_refuses_a_directional_field_in_one_line(tmp_path, capsys):
     path = tmp_path / "dir.exr"
     assert main(["synth", "lambert-sphere", "--light-kind", "directional", "--resolution",
