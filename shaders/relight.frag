@@ -3,7 +3,9 @@
 // bilinear interpolation of the four samples around each light's qr query, times its
 // gain and intensity. On-plane lights query their own (q, r) with gain 1; with
 // DEPTH_MODE != 0 (a scene with off-plane or directional lights) the others query q*
-// from the pixel's surface point (include/offplane.glsl). One draw covers one field
+// from the pixel's surface point (include/offplane.glsl); on a directional field
+// (FIELD_DIRECTIONAL 1, include/directional_field.glsl) directional lights query their
+// (u, v) and point lights the direction from the surface point. One draw covers one field
 // chunk and one batch of lights; rif/gl/relighter.py adds the draws of several chunks
 // or batches.
 //

@@ -11,7 +11,9 @@ Off-plane point lights and directional lights need depth: the field's own ``Z`` 
 (``rif.core.layers.LayeredDepth``: an R8UI/R16UI index map and an R32F table, ``DEPTH_MODE``
 layers). Depth is uploaded the first time a light set needs it, never for a set of
 on-plane lights, which runs the unchanged on-plane program (``DEPTH_MODE 0``);
-``depth_bytes`` counts what was uploaded.
+``depth_bytes`` counts what was uploaded. On a directional field (``FIELD_DIRECTIONAL 1``,
+``shaders/include/directional_field.glsl``) directional lights need no depth and point
+lights need it.
 """
 
 from __future__ import annotations
