@@ -244,16 +244,17 @@ def synthesize(scene: Scene, *, grid: LightGrid | None = None, precision: str = 
 
 
 def directional_defaults(scene: Scene, gbuf: GBuffer) -> tuple[tuple, tuple]:
-    """``(u_range, v_range)`` of a scene's directional field: the directions of the
-    scene's grid lights seen from the centroid of the seen surface
-    (``rif.core.directional.directions_seen``)."""
-    from rif.core.directional import directions_seen
-
+    """``(u_range, v_range)`` of a scene's directional field: every direction from a seen
+    surface point to a light of the scene's grid (``u = (q - x) / z`` is monotone in ``q``
+    and ``x``, so the grid's corners and the points' extremes bound it), so a point light
+    anywhere on that grid reads inside the field from every pixel."""
     seen = gbuf.position[gbuf.coverage]
     if not len(seen):
         raise InputError(f"scene {scene.name!r} covers no pixel: no directions to sample")
-    centre = seen.mean(axis=0)
-    return directions_seen(scene.grid, centre)
+    x, y, z = seen[:, 0], seen[:, 1], seen[:, 2]
+    (qa, qb), (ra, rb) = scene.grid.q_range, scene.grid.r_range
+    return ((float(np.min((qa - x) / z)), float(np.max((qb - x) / z))),
+            (float(np.min((ra - y) / z)), float(np.max((rb - y) / z))))
 
 
 def _grid_lights(grid: LightGrid, light_kind: str) -> np.ndarray:
