@@ -91,11 +91,30 @@ Light = PointLight | DirectionalLight
 NEEDS_DEPTH = ("lights not on the qr plane (off-plane and directional lights) need depth: the "
                "field has no Z channel and no depth was given; give a depth map (--depth) or "
                "recover one with `rif depth`")
+NEEDS_DEPTH_DIRECTIONAL = ("point lights on a directional field need depth: the field has no Z "
+                           "channel and no depth was given; give a depth map (--depth) or use "
+                           "directional lights")
 
 
-def needs_depth(lights) -> bool:
-    """Whether any of ``lights`` is relit from depth (``Light.needs_depth``)."""
-    return any(light.needs_depth for light in lights)
+def light_needs_depth(light: Light, light_kind: str = "point") -> bool:
+    """Whether ``light`` is relit from per-pixel depth on a field of ``light_kind``.
+
+    On a point field: a light off the qr plane (``Light.needs_depth``). On a directional
+    field: a point light (a directional light is read at its ``(u, v)``, paper Sec. 7).
+    """
+    if light_kind == "directional":
+        return isinstance(light, PointLight)
+    return light.needs_depth
+
+
+def needs_depth(lights, light_kind: str = "point") -> bool:
+    """Whether any of ``lights`` is relit from depth on a field of ``light_kind``."""
+    return any(light_needs_depth(light, light_kind) for light in lights)
+
+
+def needs_depth_message(light_kind: str = "point") -> str:
+    """The one-line error for lights that need depth on a field of ``light_kind`` without any."""
+    return NEEDS_DEPTH_DIRECTIONAL if light_kind == "directional" else NEEDS_DEPTH
 
 
 def _split_spec(spec: str, what: str) -> tuple[list[float], np.ndarray]:

@@ -7,6 +7,10 @@ point lights and directional lights use depth: the line from the surface point
 ``E(q*) * (|A q*| / |A L|)^2 * I`` (or ``E(q*) * |A q*|^2 * E_dir``). Outside the grid
 a declared policy applies: ``clamp`` (to the edge sample) or ``zero`` (the light
 contributes nothing and the coverage mask says so).
+
+A directional field (``Field.light_kind == "directional"``, ``rif.core.directional``)
+swaps the roles: directional lights need no depth (interpolation at their ``(u, v)``),
+point lights read it from depth at the direction of ``L - A`` with gain ``1 / |AL|^2``.
 """
 
 from __future__ import annotations
@@ -16,9 +20,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rif.core.directional import grid_query, point_query
 from rif.core.field import Field, LightGrid
 from rif.core.lights import (
-    NEEDS_DEPTH, DirectionalLight, Light, LightError, PointLight, intensity_for_channels,
+    DirectionalLight, Light, LightError, intensity_for_channels, light_needs_depth, needs_depth_message,
 )
 
 POLICIES = ("clamp", "zero")
@@ -61,8 +66,9 @@ def bilinear_weights(grid: LightGrid, q: float, r: float, policy: str = "clamp")
     return i0, j0, fi - i0, fj - j0, inside
 
 
-def sample_weights(field: Field, lights: Sequence[PointLight], policy: str = "clamp"):
-    """Superposed interpolation weights of on-plane lights, per sample and channel.
+def sample_weights(field: Field, lights: Sequence[Light], policy: str = "clamp"):
+    """Superposed interpolation weights of lights that need no depth (on-plane point
+    lights; directional lights on a directional field), per sample and channel.
 
     Returns ``(weights, all_inside)``: float64 ``(nr, nq, C)`` so that the relit image
     is ``sum_{j,i} weights[j, i] * samples[j, i]``, and whether every light was inside.
@@ -72,7 +78,10 @@ def sample_weights(field: Field, lights: Sequence[PointLight], policy: str = "cl
     all_inside = True
     for light in lights:
         power = intensity_for_channels(light, c)
-        i0, j0, wq, wr, inside = bilinear_weights(field.grid, *light.position[:2], policy)
+        where = grid_query(light, field.light_kind)
+        if where is None:
+            raise LightError(f"{light!r} needs depth on a {field.light_kind} field")
+        i0, j0, wq, wr, inside = bilinear_weights(field.grid, *where, policy)
         all_inside &= inside
         if not inside and policy == "zero":
             continue
@@ -123,7 +132,7 @@ def depth_along_rays(field: Field, depth: np.ndarray | None = None) -> tuple[np.
     defaults to the field's ``Z`` channel."""
     depth = field.depth if depth is None else depth
     if depth is None:
-        raise LightError(NEEDS_DEPTH)
+        raise LightError(needs_depth_message(field.light_kind))
     depth = np.asarray(depth, np.float64)
     if depth.shape != field.shape[:2]:
         raise LightError(f"depth map must have shape {field.shape[:2]}, not {depth.shape}")
@@ -225,7 +234,8 @@ def relight(
     ----------
     field : the reflected irradiance field.
     lights : point lights (on the qr plane, ``z = 0``, need no depth; off it, ``z != 0``)
-        and directional lights; intensities scalar or RGB.
+        and directional lights; intensities scalar or RGB. On a directional field the
+        directional lights need no depth and every point light needs it.
     policy : ``"clamp"`` or ``"zero"`` for queries outside the grid.
     dtype : ``np.float32`` or ``np.float64``, the arithmetic precision (geometry is
         always float64).
@@ -250,8 +260,8 @@ def _relight(field: Field, lights: Sequence[Light], policy: str, dtype, surface)
         raise ValueError(f"relight dtype must be float32 or float64, not {dtype}")
     if policy not in POLICIES:
         raise ValueError(f"out-of-grid policy must be one of {POLICIES}, not {policy!r}")
-    on_plane = [x for x in lights if not x.needs_depth]
-    off_plane = [x for x in lights if x.needs_depth]
+    on_plane = [x for x in lights if not light_needs_depth(x, field.light_kind)]
+    off_plane = [x for x in lights if light_needs_depth(x, field.light_kind)]
     h, w, c = field.shape
     image = np.zeros((h, w, c), dtype)
     coverage = np.ones((h, w), bool) if field.mask is None else field.mask.copy()
@@ -263,11 +273,14 @@ def _relight(field: Field, lights: Sequence[Light], policy: str, dtype, surface)
     if off_plane:
         points, valid = surface()
         coverage &= valid
+        directional = field.light_kind == "directional"
         for light in off_plane:
-            qr, factor, lit = plane_query(points, light)
+            qr, factor, lit = (point_query if directional else plane_query)(points, light)
             values, inside = gather_bilinear(field, qr, policy, dtype)
-            # Outside the grid the query's own gain means nothing (and may be inf).
-            outside_gain = clamped_gain(field.grid, points, light, qr) if policy == "clamp" else 0.0
+            # Outside the grid the query's own gain means nothing (and may be inf), except
+            # on a directional field, whose edge sample has unit irradiance too.
+            outside_gain = (factor if directional else clamped_gain(field.grid, points, light, qr)
+                            ) if policy == "clamp" else 0.0
             factor = np.where(inside, factor, outside_gain)
             usable = valid & lit
             scale = np.where(usable, factor, 0.0)[..., None] * intensity_for_channels(light, c)

@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from rif.core.directional import direction_coords
 from rif.core.lights import DirectionalLight, Light, LightError, PointLight, intensity_for_channels
 from rif.gl.programs import get_program, set_uniform, write_uniform
 
@@ -39,12 +40,15 @@ def light_bucket(n: int) -> int:
     return 1 << (min(max(n, 1), LIGHT_BATCH) - 1).bit_length()
 
 
-def light_uniforms(lights: Sequence[Light], channels: int) -> tuple[np.ndarray, np.ndarray]:
+def light_uniforms(lights: Sequence[Light], channels: int,
+                   light_kind: str = "point") -> tuple[np.ndarray, np.ndarray]:
     """The ``u_light_position`` / ``u_light_intensity`` arrays of ``lights``.
 
     Returns float32 ``(n, 4)`` homogeneous positions (``w = 1``: point at ``(q, r, z)``;
-    ``w = 0``: directional, ``xyz`` the unit direction towards the light) and float32
-    ``(n, 3)`` RGB intensities (a scalar repeated).
+    ``w = 0``: directional, ``xyz`` the unit direction towards the light; a directional
+    light on a directional field, ``light_kind="directional"``: ``(u, v, 0, 0)``, its grid
+    coordinates computed here in float64) and float32 ``(n, 3)`` RGB intensities (a
+    scalar repeated).
 
     Raises
     ------
@@ -54,7 +58,9 @@ def light_uniforms(lights: Sequence[Light], channels: int) -> tuple[np.ndarray, 
     position = np.zeros((len(lights), 4), np.float32)
     intensity = np.zeros((len(lights), 3), np.float32)
     for n, light in enumerate(lights):
-        if isinstance(light, DirectionalLight):
+        if isinstance(light, DirectionalLight) and light_kind == "directional":
+            position[n] = (*direction_coords(light.direction), 0.0, 0.0)
+        elif isinstance(light, DirectionalLight):
             position[n] = (*light.direction, 0.0)
         elif isinstance(light, PointLight):
             position[n] = (*light.position, 1.0)

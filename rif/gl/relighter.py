@@ -11,7 +11,9 @@ Off-plane point lights and directional lights need depth: the field's own ``Z`` 
 (``rif.core.layers.LayeredDepth``: an R8UI/R16UI index map and an R32F table, ``DEPTH_MODE``
 layers). Depth is uploaded the first time a light set needs it, never for a set of
 on-plane lights, which runs the unchanged on-plane program (``DEPTH_MODE 0``);
-``depth_bytes`` counts what was uploaded.
+``depth_bytes`` counts what was uploaded. On a directional field (``FIELD_DIRECTIONAL 1``,
+``shaders/include/directional_field.glsl``) directional lights need no depth and point
+lights need it.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ import numpy as np
 from rif.errors import InputError
 from rif.core.field import Field
 from rif.core.layers import LayeredDepth, pixel_geometry
-from rif.core.lights import NEEDS_DEPTH, Light, LightError, needs_depth
+from rif.core.lights import Light, LightError, needs_depth, needs_depth_message
 from rif.core.relight import POLICIES, Relit
 from rif.gl.passes import GLPass, light_bucket, light_uniforms
 from rif.gl.programs import set_uniform, write_uniform
@@ -110,6 +112,7 @@ class GLRelighter(GLPass):
             "POLICY_ZERO": int(policy == "zero"),
             "VARIANT_EXACT": int(self.variant == "exact"),
             "HAS_MASK": int(self._mask is not None),
+            "FIELD_DIRECTIONAL": int(self.field.light_kind == "directional"),
         }
         prog, vao = self.program_for(VERTEX, FRAGMENT, defines)
         # Programs are shared by every relighter on the context: set this field's
@@ -152,7 +155,7 @@ class GLRelighter(GLPass):
         source = depth if depth is not None else (
             self._depth_source if self._depth_source is not None else self.field.depth)
         if source is None:
-            raise LightError(NEEDS_DEPTH)
+            raise LightError(needs_depth_message(self.field.light_kind))
         if self._depth is not None and source is self._depth_of:
             return self._depth
         if isinstance(source, LayeredDepth):
@@ -193,8 +196,9 @@ class GLRelighter(GLPass):
         """
         if policy not in POLICIES:
             raise ValueError(f"out-of-grid policy must be one of {POLICIES}, not {policy!r}")
-        offplane = needs_depth(lights)
-        position, intensity = light_uniforms(lights, self.channels)
+        kind = self.field.light_kind
+        offplane = needs_depth(lights, kind)
+        position, intensity = light_uniforms(lights, self.channels, kind)
         textures = self._ensure_depth(depth) if offplane else None
         prog, vao = self._program(len(lights), policy, textures.mode if textures else "none")
         bound = [(self._mask, 1)]

@@ -102,8 +102,8 @@ def light_geometry(points: np.ndarray, light: Light) -> tuple[np.ndarray, np.nda
     for a directional light).
     """
     if isinstance(light, DirectionalLight):
-        p = len(points)
-        return (np.broadcast_to(np.array(light.direction), (p, 3)), np.ones(p), np.full(p, np.inf))
+        l, irr, dist = direction_geometry(points, np.array([light.direction]))
+        return l[0], irr[0], dist[0]
     if not isinstance(light, PointLight):
         raise InputError(f"not a light: {light!r}")
     l, irr, dist = point_geometry(points, np.array([light.position]))
@@ -171,13 +171,24 @@ def _batches(count: int, pixels: int) -> Iterable[slice]:
         yield slice(s, min(s + step, count))
 
 
-def render_grid(scene: Scene, surf: Surface, positions: np.ndarray, progress: bool = False):
-    """Exposure under unit point lights at ``positions`` ``(N, 3)``, yielded per batch as
-    ``(slice, float64 (B, P, C))``."""
+def direction_geometry(points: np.ndarray, directions: np.ndarray):
+    """:func:`point_geometry` for unit directional lights: ``l`` ``(B, P, 3)`` (each
+    direction, normalised), irradiance ones ``(B, P)``, distance ``inf`` ``(B, P)``."""
+    w = directions / np.linalg.norm(directions, axis=-1, keepdims=True)
+    shape = (len(w), len(points))
+    return np.broadcast_to(w[:, None, :], (*shape, 3)), np.ones(shape), np.full(shape, np.inf)
+
+
+def render_grid(scene: Scene, surf: Surface, positions: np.ndarray, progress: bool = False,
+                light_kind: str = "point"):
+    """Exposure under unit point lights at ``positions`` ``(N, 3)`` (or, with
+    ``light_kind="directional"``, unit-irradiance directional lights towards
+    ``positions``), yielded per batch as ``(slice, float64 (B, P, C))``."""
+    geometry = direction_geometry if light_kind == "directional" else point_geometry
     bar = _progress(len(positions), progress)
     try:
         for sl in _batches(len(positions), surf.count):
-            l, irr, dist = point_geometry(surf.position, positions[sl])
+            l, irr, dist = geometry(surf.position, positions[sl])
             if scene.shadows:
                 for b in range(sl.stop - sl.start):
                     irr[b] *= visibility(scene, surf, l[b], dist[b])
@@ -198,30 +209,77 @@ def _progress(total: int, enabled: bool):
 
 
 def synthesize(scene: Scene, *, grid: LightGrid | None = None, precision: str = "float",
-               progress: bool = True, gbuf: GBuffer | None = None) -> Field:
+               progress: bool = True, gbuf: GBuffer | None = None,
+               light_kind: str = "point") -> Field:
     """Render every sample of the light grid (the scene's, or ``grid``) into a Field.
 
     Samples float32 ``(nr, nq, H, W, C)``; with ``precision="half"`` they are rounded to
     float16 and back (exactly what a half-precision file holds). ``depth`` is the
     G-buffer depth as float32 (``inf`` where nothing is seen), ``mask`` its coverage.
+    ``light_kind="directional"``: a directional field, ``grid`` (required) over
+    ``(u, v) = (w_x / -w_z, w_y / -w_z)``, unit-irradiance samples (``rif.core.directional``);
+    its ``I_max`` is the scene's (:func:`directional_i_max` gives one for its lights).
     """
     if precision not in PRECISIONS:
         raise InputError(f"precision must be one of {PRECISIONS}, not {precision!r}")
+    if light_kind == "directional" and grid is None:
+        raise InputError("a directional field needs its (u, v) grid: the scene's grid is "
+                         "of light positions")
     grid = grid or scene.grid
     gbuf = gbuf if gbuf is not None else gbuffer(scene)
     surf = surface(scene, gbuf)
     h, w, c = scene.camera.height, scene.camera.width, scene.channels
     samples = np.zeros((grid.nr, grid.nq, h * w, c), np.float32)
     flat = samples.reshape(grid.count, h * w, c)
-    positions = grid.positions().reshape(-1, 3)
-    for sl, e in render_grid(scene, surf, positions, progress):
+    positions = _grid_lights(grid, light_kind)
+    for sl, e in render_grid(scene, surf, positions, progress, light_kind):
         flat[sl][:, surf.pixel] = e
     if precision == "half":  # what a half file holds: scaled by 2^-s, rounded, scaled back
         scale = np.float32(2.0 ** half_scale_log2(samples))
         samples = (samples / scale).astype(np.float16).astype(np.float32) * scale
     meta = field_meta(scene, gbuf, precision, "rif.scenes.truth.synthesize")
     return Field(samples.reshape(grid.nr, grid.nq, h, w, c), grid, scene.camera, scene.i_max,
-                 depth=gbuf.depth.astype(np.float32), mask=gbuf.coverage.copy(), meta=meta)
+                 depth=gbuf.depth.astype(np.float32), mask=gbuf.coverage.copy(), meta=meta,
+                 light_kind=light_kind)
+
+
+def directional_defaults(scene: Scene, gbuf: GBuffer) -> tuple[tuple, tuple]:
+    """``(u_range, v_range)`` of a scene's directional field: every direction from a seen
+    surface point to a light of the scene's grid (``u = (q - x) / z`` is monotone in ``q``
+    and ``x``, so the grid's corners and the points' extremes bound it), so a point light
+    anywhere on that grid reads inside the field from every pixel."""
+    seen = gbuf.position[gbuf.coverage]
+    if not len(seen):
+        raise InputError(f"scene {scene.name!r} covers no pixel: no directions to sample")
+    x, y, z = seen[:, 0], seen[:, 1], seen[:, 2]
+    (qa, qb), (ra, rb) = scene.grid.q_range, scene.grid.r_range
+    return ((float(np.min((qa - x) / z)), float(np.max((qb - x) / z))),
+            (float(np.min((ra - y) / z)), float(np.max((rb - y) / z))))
+
+
+def _grid_lights(grid: LightGrid, light_kind: str) -> np.ndarray:
+    """Positions (point) or directions ``(u, v, -1)`` (directional) of a grid's lights,
+    float64 ``(N, 3)`` in sample order."""
+    if light_kind == "directional":
+        uu, vv = np.meshgrid(grid.q, grid.r)
+        return np.stack([uu, vv, -np.ones_like(uu)], axis=-1).reshape(-1, 3)
+    return grid.positions().reshape(-1, 3)
+
+
+def directional_i_max(scene: Scene, gbuf: GBuffer, u_range: tuple, v_range: tuple,
+                      lights: int = 9) -> float:
+    """The presets' ``I_max`` rule (:func:`suggest_i_max`) for unit directional lights on
+    a ``lights x lights`` grid over the ``(u, v)`` ranges: the scene's own ``I_max`` is for
+    unit point lights, whose irradiance ``1/d^2`` differs from a directional light's 1."""
+    grid = LightGrid(u_range[0], (u_range[1] - u_range[0]) / (lights - 1), lights,
+                     v_range[0], (v_range[1] - v_range[0]) / (lights - 1), lights)
+    surf = surface(scene, gbuf)
+    back = int(gbuf.coverage.sum()) - surf.count  # covered but facing away: exposure 0
+    values = [np.zeros(back * grid.count)]
+    for _, e in render_grid(scene, surf, _grid_lights(grid, "directional"),
+                            light_kind="directional"):
+        values.append(e.max(axis=-1).ravel())
+    return i_max_rule(np.concatenate(values), scene.name)
 
 
 def field_meta(scene: Scene, gbuf: GBuffer, precision: str, generator: str) -> dict:
@@ -251,13 +309,22 @@ def suggest_i_max(scene: Scene, percentile: float = 99.9, max_lights: int | None
     values = [np.zeros(back * len(positions))]
     for _, e in render_grid(scene, surf, positions):
         values.append(e.max(axis=-1).ravel())
-    v = float(np.percentile(np.concatenate(values), percentile))
+    return i_max_rule(np.concatenate(values), scene.name, percentile)
+
+
+def i_max_rule(values: np.ndarray, name: str, percentile: float = 99.9) -> float:
+    """The ``percentile`` of exposures ``values`` rounded to 2 significant digits: the
+    presets' ``I_max`` rule (:func:`suggest_i_max`; a directional field's own)."""
+    v = float(np.percentile(values, percentile))
     if not v > 0:
-        raise InputError(f"scene {scene.name!r} is black under its grid lights; cannot pick I_max")
+        raise InputError(f"scene {name!r} is black under its grid lights; cannot pick I_max")
     return float(f"{v:.2g}")
 
 
 __all__ = [
-    "Surface", "exposure", "light_geometry", "point_geometry", "reflect", "render_grid",
+    "Surface", "direction_geometry", "directional_defaults", "directional_i_max", "exposure",
+    "i_max_rule",
+    "light_geometry", "point_geometry", "reflect",
+    "render_grid",
     "suggest_i_max", "surface", "synthesize", "visibility",
 ]
