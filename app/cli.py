@@ -17,8 +17,10 @@ from rif.errors import InputError
 # Subcommand modules, in the order --help lists them.
 COMMANDS = (
     "demo", "synth", "truth", "relight", "info", "compare", "bound", "depth", "view", "bench",
-    "experiment",
+    "experiment", "simulate", "import", "plan",
 )
+
+MODULES = {"import": "import_capture"}  # commands whose module name differs (import is a keyword)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -36,9 +38,9 @@ def build_parser() -> argparse.ArgumentParser:
     subparsers.required = True
     for name in COMMANDS:
         try:
-            module = importlib.import_module(f"app.commands.{name}")
+            module = importlib.import_module(f"app.commands.{MODULES.get(name, name)}")
         except ModuleNotFoundError as exc:
-            if exc.name != f"app.commands.{name}":
+            if exc.name != f"app.commands.{MODULES.get(name, name)}":
                 raise
             continue  # not built yet
         module.register(subparsers)
@@ -47,7 +49,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 # Options whose values often start with a minus sign (a light behind the plane, a
 # negative coordinate): argparse would take "-0.5,0.3" for an option.
-_NUMERIC_VALUE_OPTIONS = ("--light", "--directional", "--zrange")
+_NUMERIC_VALUE_OPTIONS = ("--light", "--directional", "--zrange", "--centre", "--camera-centre", "--light-plane")
 
 
 def _join_negative_values(argv: list[str]) -> list[str]:

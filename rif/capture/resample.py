@@ -1,0 +1,141 @@
+"""Scattered lights onto a regular grid: Delaunay-linear (the default) or a thin-plate RBF.
+
+Both work on every pixel at once: an image stack ``(N, P)`` (``P`` = pixels x channels)
+is interpolated in the 2D light coordinates. Delaunay-linear is computed as barycentric
+weights of the triangle around each grid node (what ``scipy.interpolate.LinearNDInterpolator``
+does), so every output sample is a convex mix of three captured images: noise never
+grows and memory is one output sample at a time. Grid nodes outside the lights' convex
+hull take the nearest light's image (counted in the report). The RBF is scipy's
+``RBFInterpolator`` (thin-plate spline), kept for comparison (``rif bench resample``).
+
+Leave-one-out error: each light inside the hull is predicted from the others and
+compared with its own image; per pixel, the largest and the RMS error over lights, in
+greylevels. Lights on the hull are skipped (their prediction would be extrapolation).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+
+import numpy as np
+from scipy.spatial import ConvexHull, Delaunay, QhullError, cKDTree
+
+from rif.core.field import LightGrid
+from rif.errors import InputError
+
+INTERPOLATORS = ("linear", "rbf")
+
+
+class ResampleError(InputError):
+    """Scattered lights that cannot be resampled."""
+
+
+def triangulate(coords: np.ndarray) -> Delaunay:
+    """The Delaunay triangulation of the light coordinates ``(N, 2)``."""
+    try:
+        return Delaunay(coords)
+    except QhullError:
+        raise ResampleError(f"the {len(coords)} lights are collinear or too few to triangulate; "
+                            "a grid needs lights spread in two directions") from None
+
+
+def linear_weights(tri: Delaunay, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Barycentric ``(index (M, 3), weight (M, 3), inside (M,))`` of ``points`` ``(M, 2)``;
+    outside the hull the nearest light takes weight 1."""
+    simplex = tri.find_simplex(points)
+    inside = simplex >= 0
+    index = np.zeros((len(points), 3), np.int64)
+    weight = np.zeros((len(points), 3))
+    s = simplex[inside]
+    t = tri.transform[s]
+    b = np.einsum("mij,mj->mi", t[:, :2], points[inside] - t[:, 2])
+    index[inside] = tri.simplices[s]
+    weight[inside] = np.column_stack([b, 1 - b.sum(axis=1)])
+    if (~inside).any():
+        _, nearest = cKDTree(tri.points).query(points[~inside])
+        index[~inside, 0] = nearest
+        weight[~inside, 0] = 1.0
+    return index, weight, inside
+
+
+def density_spacing(coords: np.ndarray) -> float:
+    """The spacing of a regular grid with as many nodes as lights over their convex hull:
+    ``sqrt(hull area / N)``."""
+    try:
+        area = ConvexHull(coords).volume  # 2D "volume" is the area
+    except QhullError:
+        raise ResampleError("the lights are collinear: no area to put a grid on") from None
+    return math.sqrt(area / len(coords))
+
+
+def grid_over(coords: np.ndarray, spacing: float) -> LightGrid:
+    """The grid of spacing at most ``spacing`` spanning the lights' bounding box."""
+    lo, hi = coords.min(axis=0), coords.max(axis=0)
+    return LightGrid.covering((float(lo[0]), float(hi[0])), (float(lo[1]), float(hi[1])), spacing)
+
+
+def resample_linear(coords: np.ndarray, stack: np.ndarray, grid: LightGrid) -> Iterator[tuple[int, np.ndarray]]:
+    """Delaunay-linear samples of ``stack`` ``(N, ...)`` float32 at the grid nodes, yielded as
+    ``(flat node index j * nq + i, float32 sample)``; see :func:`linear_weights`."""
+    tri = triangulate(coords)
+    nodes = grid.positions().reshape(-1, 3)[:, :2]
+    index, weight, _ = linear_weights(tri, nodes)
+    for g in range(len(nodes)):
+        out = stack[index[g, 0]] * np.float32(weight[g, 0])
+        for k in (1, 2):
+            if weight[g, k]:
+                out += stack[index[g, k]] * np.float32(weight[g, k])
+        yield g, out
+
+
+def resample_rbf(coords: np.ndarray, stack: np.ndarray, grid: LightGrid) -> np.ndarray:
+    """Thin-plate-spline RBF samples at the grid nodes, float32 ``(nr * nq, ...)``."""
+    from scipy.interpolate import RBFInterpolator
+
+    nodes = grid.positions().reshape(-1, 3)[:, :2]
+    flat = stack.reshape(len(stack), -1)
+    scale = np.ptp(coords, axis=0).max()
+    rbf = RBFInterpolator(coords / scale, flat, kernel="thin_plate_spline")
+    return rbf(nodes / scale).astype(np.float32).reshape(len(nodes), *stack.shape[1:])
+
+
+def hull_vertices(coords: np.ndarray) -> np.ndarray:
+    """Indices of the lights on the convex hull."""
+    return np.unique(triangulate(coords).convex_hull)
+
+
+def leave_one_out(coords: np.ndarray, stack: np.ndarray, i_max: float, method: str = "linear",
+                  usable: np.ndarray | None = None) -> dict:
+    """Per-pixel leave-one-out error of ``method`` in greylevels over the interior lights.
+
+    ``stack`` float32 ``(N, H, W, C)``; ``usable`` bool ``(H, W)`` the pixels to judge (all
+    if None). Returns ``max_map`` and ``rms_map`` float64 ``(H, W)`` (0 where not usable),
+    ``lights`` (how many were left out) and ``skipped_hull``.
+    """
+    if method not in INTERPOLATORS:
+        raise ResampleError(f"interpolator must be one of {INTERPOLATORS}, not {method!r}")
+    hull = set(hull_vertices(coords).tolist())
+    interior = [n for n in range(len(coords)) if n not in hull]
+    h, w = stack.shape[1:3]
+    worst = np.zeros((h, w))
+    sq = np.zeros((h, w))
+    for n in interior:
+        keep = np.array([k for k in range(len(coords)) if k != n])
+        if method == "linear":
+            idx, wt, _ = linear_weights(triangulate(coords[keep]), coords[n:n + 1])
+            pred = sum(stack[keep[idx[0, k]]].astype(np.float64) * wt[0, k] for k in range(3))
+        else:
+            from scipy.interpolate import RBFInterpolator
+
+            scale = np.ptp(coords, axis=0).max()
+            rbf = RBFInterpolator(coords[keep] / scale, stack[keep].reshape(len(keep), -1),
+                                  kernel="thin_plate_spline")
+            pred = rbf(coords[n:n + 1] / scale).reshape(stack.shape[1:])
+        err = (np.abs(pred - stack[n]) * (255.0 / i_max)).max(axis=-1)
+        worst = np.maximum(worst, err)
+        sq += err**2
+    rms = np.sqrt(sq / max(len(interior), 1))
+    if usable is not None:
+        worst, rms = np.where(usable, worst, 0.0), np.where(usable, rms, 0.0)
+    return {"max_map": worst, "rms_map": rms, "lights": len(interior), "skipped_hull": len(hull)}
