@@ -223,7 +223,8 @@ def _description(scene, kind, fmt, cam, lf, lights, centre, dome_radius, k) -> d
         args += ["--centre", ",".join(f"{x:.9g}" for x in centre), "--dome-radius", f"{dome_radius:g}"]
     desc = {"scene": scene.name, "kind": kind, "format": fmt, "bits": cam.bits, "response": cam.response.spec(),
             "full_well": cam.full_well, "read_noise": cam.read_noise, "images": len(lights),
-            "light_file": str(lf), "exposures": sorted({float(x) for x in k}), "import_args": args}
+            "light_file": str(lf), "exposures": sorted({float(x) for x in k}),
+            "reference_exposure": float(k[0]), "import_args": args}
     if kind == "directions":
         uv = uv_of(np.array([x.direction for x in lights]))
         desc["uv_range"] = [uv.min(axis=0).tolist(), uv.max(axis=0).tolist()]
