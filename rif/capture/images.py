@@ -1,7 +1,7 @@
 """Photographs of a capture: decoded code values and the EXIF figures radiometry needs.
 
-Readers (none written here): Pillow for JPEG and for EXIF, pypng for PNG (8 and 16
-bit, which Pillow cannot give for RGB), tifffile for TIFF (8/16-bit and float),
+Readers (none written here): Pillow for JPEG, PNG and EXIF, pypng for 16-bit RGB PNG
+(which Pillow truncates to 8 bits), tifffile for TIFF (8/16-bit and float),
 OpenEXR for EXR, and rawpy (optional, ``pip install rif[raw]``) for camera RAW, which
 is demosaiced to linear 16-bit with the camera white balance and no auto brightening.
 """
@@ -109,14 +109,22 @@ def _tiff_exif(path: Path) -> dict:
 
 
 def _read_png(path: Path) -> tuple[np.ndarray, float]:
-    import png
+    """Pillow, except for 16-bit RGB(A), which Pillow truncates to 8 bits: pypng."""
+    from PIL import Image
 
-    reader = png.Reader(filename=str(path))
-    w, h, rows, info = reader.asDirect()
-    depth = int(info["bitdepth"])
-    dtype = np.uint16 if depth > 8 else np.uint8
-    a = np.vstack([np.asarray(row, dtype) for row in rows]).reshape(h, w, int(info["planes"]))
-    return a, float(2**depth - 1)
+    with open(path, "rb") as f:
+        head = f.read(26)  # signature + IHDR: bit depth at byte 24, colour type at 25
+    if len(head) == 26 and head[24] == 16 and head[25] in (2, 6):
+        import png
+
+        w, h, rows, info = png.Reader(filename=str(path)).asDirect()
+        a = np.vstack([np.asarray(row, np.uint16) for row in rows]).reshape(h, w, int(info["planes"]))
+        return a, 65535.0
+    with Image.open(path) as im:
+        if im.mode in ("I;16", "I;16B", "I;16L", "I"):
+            return np.asarray(im).astype(np.uint16), 65535.0
+        im = im.convert("L") if im.mode in ("L", "LA", "1") else im.convert("RGB")
+        return np.asarray(im), 255.0
 
 
 def _read_tiff(path: Path) -> tuple[np.ndarray, float | None]:

@@ -73,9 +73,9 @@ def write_field(path: str | os.PathLike, field: Field, *, precision: str = "floa
     channels = {}
     for j in range(nr):
         for i in range(nq):
-            image = samples[j, i].astype(np.float32) * np.float32(2.0**-scale)
-            for k, name in enumerate(names):
-                channels[_layer(j, i, name)] = np.ascontiguousarray(image[..., k]).astype(store)
+            image = samples[j, i] * np.float32(2.0**-scale) if scale else samples[j, i]
+            for k, name in enumerate(names):  # no copy where the sample is already the stored plane
+                channels[_layer(j, i, name)] = np.ascontiguousarray(image[..., k]).astype(store, copy=False)
     if field.depth is not None:
         channels["Z"] = np.ascontiguousarray(field.depth, dtype=np.float32)
     if field.mask is not None:
