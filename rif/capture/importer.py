@@ -130,6 +130,7 @@ def import_capture(capture: str | Path, opts: ImportOptions) -> ImportResult:
         w, h, K=opts.K, fov_deg=opts.fov_deg, focal_mm=exifs[0].get("focal_length_mm"),
         sensor_width_mm=opts.sensor_width_mm,
         centre=np.asarray(opts.camera_centre, float) - [0.0, 0.0, place.plane_z])
+    i_max = opts.i_max * place.i_max_scale
     scales = _scales(lights, place, exposures, opts.i_max)
     stream = _stream(paths, opts.radiometry, scales, first, opts.progress)
     lattice = regular_lattice(place.coords) if opts.resample == "auto" else None
@@ -137,12 +138,12 @@ def import_capture(capture: str | Path, opts: ImportOptions) -> ImportResult:
         samples, saturated, grid_info = _direct(stream, lattice, (h, w, first.codes.shape[-1]))
         loo = None
     else:
-        samples, saturated, grid_info, loo = _scattered(stream, place, opts, (h, w, first.codes.shape[-1]))
+        samples, saturated, grid_info, loo = _scattered(stream, place, opts, i_max, (h, w, first.codes.shape[-1]))
     mask, sat_report = _saturation_mask(saturated)
     grid = grid_info.pop("grid")
     meta = {"generator": "rif.capture.importer", "capture": str(lights.path), "lights_placed": place.how,
             "response": opts.radiometry.response.spec(), "exposure_source": exposure_source}
-    fld = Field(samples, grid, camera, opts.i_max, mask=mask, meta=meta, light_kind=place.kind)
+    fld = Field(samples, grid, camera, i_max, mask=mask, meta=meta, light_kind=place.kind)
     report = {"capture": str(lights.path), "images": len(paths), "unused_images": unused,
               "width": w, "height": h, "channels": int(first.codes.shape[-1]),
               "light_kind": place.kind, "lights_placed": place.how, "plane_z": place.plane_z,
@@ -150,15 +151,23 @@ def import_capture(capture: str | Path, opts: ImportOptions) -> ImportResult:
               "response": opts.radiometry.response.spec(), "black": opts.radiometry.black,
               "top_code": first.top, "exposure_source": exposure_source,
               "exposure_range": [float(exposures.min()), float(exposures.max())],
-              "i_max": opts.i_max, **sat_report, **grid_info,
+              "i_max": i_max, **sat_report, **grid_info,
               "grid": {"q0": grid.q0, "dq": grid.dq, "nq": grid.nq, "r0": grid.r0, "dr": grid.dr, "nr": grid.nr},
               "field_bytes": fld.nbytes}
     return ImportResult(fld, report, saturated, loo)
 
 
+def planar_samples(nr: int, nq: int, shape: tuple) -> np.ndarray:
+    """An empty float32 field array ``(nr, nq, H, W, C)`` stored channel-planar (a transposed
+    view of ``(nr, nq, C, H, W)``), so every sample channel is one contiguous plane: the
+    field file is written from it without a copy."""
+    h, w, c = shape
+    return np.empty((nr, nq, c, h, w), np.float32).transpose(0, 1, 3, 4, 2)
+
+
 def _direct(stream, lattice: tuple[LightGrid, np.ndarray], shape: tuple) -> tuple:
     grid, flat = lattice
-    samples = np.empty((grid.nr, grid.nq, *shape), np.float32)
+    samples = planar_samples(grid.nr, grid.nq, shape)
     saturated = np.zeros(shape[:2], np.uint16)
     for n, sample, sat in stream:
         j, i = divmod(int(flat[n]), grid.nq)
@@ -167,7 +176,7 @@ def _direct(stream, lattice: tuple[LightGrid, np.ndarray], shape: tuple) -> tupl
     return samples, saturated, {"grid": grid, "method": "regular lattice (samples as decoded)"}
 
 
-def _scattered(stream, place: Placement, opts: ImportOptions, shape: tuple) -> tuple:
+def _scattered(stream, place: Placement, opts: ImportOptions, i_max: float, shape: tuple) -> tuple:
     if opts.interpolator not in INTERPOLATORS:
         raise CaptureImportError(f"--interpolator must be one of {INTERPOLATORS}, not {opts.interpolator!r}")
     n_lights = len(place.coords)
@@ -184,16 +193,15 @@ def _scattered(stream, place: Placement, opts: ImportOptions, shape: tuple) -> t
     for n, sample, sat in stream:
         stack[n] = sample
         saturated += sat
-    samples = np.empty((grid.nr, grid.nq, *shape), np.float32)
+    samples = planar_samples(grid.nr, grid.nq, shape)
     if opts.interpolator == "linear":
-        flat = samples.reshape(grid.count, *shape)
         for g, out in resample_linear(place.coords, stack, grid):
-            flat[g] = out
+            samples[divmod(g, grid.nq)] = out
     else:
         from rif.capture.resample import resample_rbf
 
         samples[...] = resample_rbf(place.coords, stack, grid).reshape(samples.shape)
-    loo = leave_one_out(place.coords, stack, opts.i_max, opts.interpolator, usable=saturated == 0)
+    loo = leave_one_out(place.coords, stack, i_max, opts.interpolator, usable=saturated == 0)
     good = saturated == 0
     info = {"grid": grid, "method": f"scattered, resampled ({opts.interpolator})",
             "density_spacing": density, "spacing": spacing,

@@ -46,7 +46,9 @@ class Placement:
     ``kind`` "point" (``coords`` are world ``(x, y)`` on the plane ``z = plane_z``) or
     "directional" (``coords`` are ``(u, v)``); ``coords`` float64 ``(N, 2)``; ``gain``
     float64 ``(N,)``, the factor each image is multiplied by to make it a unit-light
-    sample (1 except for domes); ``how`` a one-line description.
+    sample (1 except for domes); ``how`` a one-line description; ``i_max_scale`` the
+    factor on ``I_max`` that keeps greylevels those of the capture (``R^2`` for a dome
+    read as directions: its unit-irradiance samples are ``R^2`` times the images).
     """
 
     kind: str
@@ -54,6 +56,7 @@ class Placement:
     plane_z: float
     gain: np.ndarray
     how: str
+    i_max_scale: float = 1.0
 
 
 def _unit_directions(v: np.ndarray) -> np.ndarray:
@@ -101,7 +104,7 @@ def place_lights(vectors: np.ndarray, mode: str, centre=(0.0, 0.0, 0.0), light_p
             raise PlacementError(f"--dome-radius must be > 0, not {dome_radius}")
         if dome_as == "directions":
             return Placement("directional", uv_of(w), 0.0, np.full(n, dome_radius**2),
-                             f"dome of radius {dome_radius:g} treated as directions")
+                             f"dome of radius {dome_radius:g} treated as directions", dome_radius**2)
         z = c[2] - dome_radius
         t = -dome_radius / w[:, 2]
         p = c + t[:, None] * w

@@ -3,8 +3,8 @@
 Each image is the float64 ground truth (:func:`rif.scenes.truth.exposure`) under one
 light, through a camera model:
 
-1. exposure: ``x = E * k_n / I_max`` (the scene's ``I_max`` reaches the top code at the
-   reference exposure; ``k_n`` the image's relative exposure, recorded as EXIF
+1. exposure: ``x = E * k_n / I_max`` (the scene's ``I_max``, :func:`capture_i_max`,
+   reaches the top code at the reference exposure; ``k_n`` the image's relative exposure, recorded as EXIF
    exposure time ``k_n / 60`` s or as the CSV's ``exposure`` column);
 2. shot noise: ``Poisson(x * full_well) / full_well``, plus Gaussian read noise of
    ``read_noise`` (fraction of the top code), then clipped to [0, 1] (values above 1
@@ -92,6 +92,24 @@ def object_centre(scene) -> np.ndarray:
     if not math.isfinite(t):
         raise InputError(f"scene {scene.name!r}: the optical axis hits nothing; no object centre")
     return o[0] + t * d[0]
+
+
+def capture_i_max(scene, lights: list) -> float:
+    """The exposure the top code stands for in a simulated capture: the scene's ``I_max``
+    for point lights; for directional lights (unit irradiance, another scale) 1.25 x the
+    largest exposure of a covered pixel under (up to 16 of) the lights, to 2 significant
+    digits (the headroom a photographer leaves; a light field at the saturation level
+    ``0.98`` of the top code would otherwise mask every pixel some light faces)."""
+    if not any(isinstance(x, DirectionalLight) for x in lights):
+        return scene.i_max
+    from rif.scenes.scene import gbuffer
+    from rif.scenes.truth import exposure, surface
+
+    gbuf = gbuffer(scene)
+    surf = surface(scene, gbuf)
+    step = max(1, len(lights) // 16)
+    values = [exposure(scene, gbuf, [x], surf).max(axis=-1)[gbuf.coverage] for x in lights[::step]]
+    return float(f"{1.25 * np.concatenate(values).max():.2g}")
 
 
 def photograph(e: np.ndarray, exposure: float, i_max: float, cam: CameraModel,
@@ -194,10 +212,11 @@ def simulate_capture(scene, out: Path, kind: str, fmt: str, cam: CameraModel, rn
     surf = surface(scene, gbuf)
     k = rng.choice(np.asarray(brackets, float), len(lights))
     names = [f"img_{n:04d}{FORMATS[fmt]}" for n in range(len(lights))]
+    i_ref = capture_i_max(scene, lights)
     bar = _bar(len(lights), progress)
     for n, light in enumerate(lights):
         e = exposure(scene, gbuf, [light], surf)
-        write_photo(out / names[n], photograph(e, float(k[n]), scene.i_max, cam, rng), fmt, float(k[n]),
+        write_photo(out / names[n], photograph(e, float(k[n]), i_ref, cam, rng), fmt, float(k[n]),
                     cam.jpeg_quality)
         if bar is not None:
             bar.update()
@@ -209,19 +228,19 @@ def simulate_capture(scene, out: Path, kind: str, fmt: str, cam: CameraModel, rn
         vectors = (vectors - centre) / dome_radius
     lf = out / f"lights.{light_file}"
     write_light_file(lf, names, vectors, k if light_file == "csv" else None)
-    return _description(scene, kind, fmt, cam, lf, lights, centre, dome_radius, k)
+    return _description(scene, kind, fmt, cam, lf, lights, centre, dome_radius, k, i_ref)
 
 
-def _description(scene, kind, fmt, cam, lf, lights, centre, dome_radius, k) -> dict:
+def _description(scene, kind, fmt, cam, lf, lights, centre, dome_radius, k, i_ref) -> dict:
     c = scene.camera
     K = c.K
     args = ["--lights", "directions" if kind in ("directions", "dome") else "positions",
             "--K", f"{K[0, 0]:.9g},{K[1, 1]:.9g},{K[0, 2]:.9g},{K[1, 2]:.9g}",
             "--camera-centre", ",".join(f"{x:.9g}" for x in c.C),
-            "--response", "linear" if cam.bits == 32 else cam.response.spec(), "--i-max", f"{scene.i_max:.9g}"]
+            "--response", "linear" if cam.bits == 32 else cam.response.spec(), "--i-max", f"{i_ref:.9g}"]
     if kind == "dome":
         args += ["--centre", ",".join(f"{x:.9g}" for x in centre), "--dome-radius", f"{dome_radius:g}"]
-    desc = {"scene": scene.name, "kind": kind, "format": fmt, "bits": cam.bits, "response": cam.response.spec(),
+    desc = {"scene": scene.name, "i_max": i_ref, "kind": kind, "format": fmt, "bits": cam.bits, "response": cam.response.spec(),
             "full_well": cam.full_well, "read_noise": cam.read_noise, "images": len(lights),
             "light_file": str(lf), "exposures": sorted({float(x) for x in k}),
             "reference_exposure": float(k[0]), "import_args": args}

@@ -41,8 +41,9 @@ def small_scene(spacing=0.5):
 def options(scene, cam: CameraModel, **kw) -> ImportOptions:
     K = scene.camera.K
     response = Response("linear") if cam.bits == 32 else cam.response
+    kw = {"i_max": scene.i_max, **kw}
     return ImportOptions(radiometry=Radiometry(response), K=(K[0, 0], K[1, 1], K[0, 2], K[1, 2]),
-                         camera_centre=tuple(scene.camera.C), i_max=scene.i_max, **kw)
+                         camera_centre=tuple(scene.camera.C), **kw)
 
 
 def noise_greylevels(cam: CameraModel, x_max: np.ndarray, k_min: float) -> np.ndarray:
@@ -107,9 +108,10 @@ def test_scattered_import_matches_linear_interpolation_of_the_truth(tmp_path, ki
     cam = CameraModel(bits=16, response=Response("srgb"))
     rng = fresh_rng(f"scattered-{kind}")
     seed = int(rng.integers(2**31))
-    simulate_capture(scene, tmp_path, kind, "png", cam, np.random.default_rng(seed), count=60)
+    desc = simulate_capture(scene, tmp_path, kind, "png", cam, np.random.default_rng(seed), count=60)
     mode = "directions" if kind == "directions" else "positions"
-    result = import_capture(tmp_path, options(scene, cam, lights=mode))
+    i_ref = desc["i_max"]
+    result = import_capture(tmp_path, options(scene, cam, lights=mode, i_max=i_ref))
     f = result.field
     assert f.light_kind == ("directional" if kind == "directions" else "point")
     lights = lights_for(kind, scene, 60, np.random.default_rng(seed))  # the same draws as the capture
@@ -124,10 +126,11 @@ def test_scattered_import_matches_linear_interpolation_of_the_truth(tmp_path, ki
         f.grid.nr, f.grid.nq, *stack.shape[1:])
     inside = ~np.isnan(expected[..., 0, 0, 0])
     assert inside.sum() >= 0.5 * f.grid.count
-    x_max = stack.max(axis=0)[..., 0] / scene.i_max
+    x_max = stack.max(axis=0)[..., 0] / i_ref
     tol = noise_greylevels(cam, x_max, 1.0)
     seen = f.mask if f.mask is not None else np.ones(x_max.shape, bool)
-    err = np.abs(f.samples[inside] - expected[inside])[..., 0] * 255 / scene.i_max
+    assert seen.mean() > 0.5, "most pixels must survive the saturation mask"
+    err = np.abs(f.samples[inside] - expected[inside])[..., 0] * 255 / i_ref
     worst = float((err - tol)[:, seen].max())
     assert worst <= 0, f"{kind}: a resampled sample exceeds its noise tolerance by {worst:.3f} greylevels"
     rep = result.report
