@@ -49,7 +49,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 # Options whose values often start with a minus sign (a light behind the plane, a
 # negative coordinate): argparse would take "-0.5,0.3" for an option.
-_NUMERIC_VALUE_OPTIONS = ("--light", "--directional", "--zrange", "--centre", "--camera-centre", "--light-plane", "--extent")
+_NUMERIC_VALUE_OPTIONS = ("--light", "--directional", "--zrange", "--centre", "--camera-centre", "--light-plane",
+                          "--extent")
 
 
 def _join_negative_values(argv: list[str]) -> list[str]:

@@ -51,8 +51,9 @@ def register(subparsers) -> None:
     s = p.add_argument_group("resampling (scattered lights)")
     s.add_argument("--spacing", default="auto",
                    help="grid spacing: a number, or auto (the capture's density: sqrt(hull area / N))")
-    s.add_argument("--interpolator", choices=("linear", "rbf"), default="linear",
-                   help="Delaunay-linear (default, measured best) or thin-plate RBF")
+    s.add_argument("--interpolator", choices=("auto", "linear", "rbf"), default="auto",
+                   help="thin-plate RBF (lower leave-one-out error, measured) or Delaunay-linear (streams, "
+                        "convex); auto: RBF when its coefficients fit 512 MiB")
     s.add_argument("--resample", choices=("auto", "always"), default="auto",
                    help="auto: a full regular lattice is kept as is; always: resample it too")
     p.add_argument("--error-map", default=None, metavar="PNG",

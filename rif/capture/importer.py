@@ -31,7 +31,9 @@ from rif.capture.images import CapturedImage, ImageReadError, read_capture_image
 from rif.capture.lightfile import LightFile, find_light_file, read_light_file, resolve_images
 from rif.capture.placement import Placement, place_lights, regular_lattice
 from rif.capture.radiometry import Radiometry, Response, relative_exposures
-from rif.capture.resample import INTERPOLATORS, density_spacing, grid_over, leave_one_out, resample_linear
+from rif.capture.resample import (
+    choose_interpolator, density_spacing, grid_over, leave_one_out, resample_linear, resample_rbf,
+)
 from rif.core.field import Field, LightGrid
 from rif.errors import InputError
 
@@ -59,7 +61,7 @@ class ImportOptions:
     sensor_width_mm: float | None = None
     camera_centre: tuple = (0.0, 0.0, 0.0)
     spacing: float | None = None  # None: the capture density
-    interpolator: str = "linear"
+    interpolator: str = "auto"
     resample: str = "auto"  # auto | always (never keep a lattice as is)
     progress: bool = False
 
@@ -177,8 +179,6 @@ def _direct(stream, lattice: tuple[LightGrid, np.ndarray], shape: tuple) -> tupl
 
 
 def _scattered(stream, place: Placement, opts: ImportOptions, i_max: float, shape: tuple) -> tuple:
-    if opts.interpolator not in INTERPOLATORS:
-        raise CaptureImportError(f"--interpolator must be one of {INTERPOLATORS}, not {opts.interpolator!r}")
     n_lights = len(place.coords)
     density = density_spacing(place.coords)
     spacing = density if opts.spacing is None else float(opts.spacing)
@@ -194,16 +194,13 @@ def _scattered(stream, place: Placement, opts: ImportOptions, i_max: float, shap
         stack[n] = sample
         saturated += sat
     samples = planar_samples(grid.nr, grid.nq, shape)
-    if opts.interpolator == "linear":
-        for g, out in resample_linear(place.coords, stack, grid):
-            samples[divmod(g, grid.nq)] = out
-    else:
-        from rif.capture.resample import resample_rbf
-
-        samples[...] = resample_rbf(place.coords, stack, grid).reshape(samples.shape)
-    loo = leave_one_out(place.coords, stack, i_max, opts.interpolator, usable=saturated == 0)
+    method = choose_interpolator(opts.interpolator, stack)
+    resample = resample_linear if method == "linear" else resample_rbf
+    for g, out in resample(place.coords, stack, grid):
+        samples[divmod(g, grid.nq)] = out
+    loo = leave_one_out(place.coords, stack, i_max, method, usable=saturated == 0)
     good = saturated == 0
-    info = {"grid": grid, "method": f"scattered, resampled ({opts.interpolator})",
+    info = {"grid": grid, "method": f"scattered, resampled ({method})", "interpolator": method,
             "density_spacing": density, "spacing": spacing,
             "loo_lights": loo["lights"], "loo_skipped_hull": loo["skipped_hull"],
             "loo_max": float(loo["max_map"][good].max()) if good.any() else None,

@@ -1,12 +1,15 @@
-"""Scattered lights onto a regular grid: Delaunay-linear (the default) or a thin-plate RBF.
+"""Scattered lights onto a regular grid: a thin-plate RBF or Delaunay-linear.
 
 Both work on every pixel at once: an image stack ``(N, P)`` (``P`` = pixels x channels)
 is interpolated in the 2D light coordinates. Delaunay-linear is computed as barycentric
 weights of the triangle around each grid node (what ``scipy.interpolate.LinearNDInterpolator``
 does), so every output sample is a convex mix of three captured images: noise never
 grows and memory is one output sample at a time. Grid nodes outside the lights' convex
-hull take the nearest light's image (counted in the report). The RBF is scipy's
-``RBFInterpolator`` (thin-plate spline), kept for comparison (``rif bench resample``).
+hull take the nearest light's image. The RBF is scipy's ``RBFInterpolator`` (thin-plate
+spline, exact at the lights, negative results clamped to 0); its coefficients take
+``8 (N + 3) P`` bytes. Measured by leave-one-out error on simulated random captures
+(README "Bring your own capture") the RBF errs less on every preset tried, so ``auto``
+takes it when its coefficients fit ``RBF_BUDGET`` and Delaunay-linear otherwise.
 
 Leave-one-out error: each light inside the hull is predicted from the others and
 compared with its own image; per pixel, the largest and the RMS error over lights, in
@@ -24,7 +27,9 @@ from scipy.spatial import ConvexHull, Delaunay, QhullError, cKDTree
 from rif.core.field import LightGrid
 from rif.errors import InputError
 
-INTERPOLATORS = ("linear", "rbf")
+INTERPOLATORS = ("auto", "linear", "rbf")
+RBF_BUDGET = 512 * 2**20  # bytes of RBF coefficients ``auto`` allows
+RBF_CHUNK = 64 * 2**20  # bytes of float64 RBF output evaluated at once
 
 
 class ResampleError(InputError):
@@ -89,15 +94,33 @@ def resample_linear(coords: np.ndarray, stack: np.ndarray, grid: LightGrid) -> I
         yield g, out
 
 
-def resample_rbf(coords: np.ndarray, stack: np.ndarray, grid: LightGrid) -> np.ndarray:
-    """Thin-plate-spline RBF samples at the grid nodes, float32 ``(nr * nq, ...)``."""
+def choose_interpolator(method: str, stack: np.ndarray) -> str:
+    """``auto`` -> ``rbf`` if its coefficients fit :data:`RBF_BUDGET`, else ``linear``."""
+    if method not in INTERPOLATORS:
+        raise ResampleError(f"interpolator must be one of {INTERPOLATORS}, not {method!r}")
+    if method != "auto":
+        return method
+    return "rbf" if 8 * (len(stack) + 3) * stack[0].size <= RBF_BUDGET else "linear"
+
+
+def _rbf(coords: np.ndarray, values: np.ndarray):
     from scipy.interpolate import RBFInterpolator
 
+    scale = float(np.ptp(coords, axis=0).max())
+    rbf = RBFInterpolator(coords / scale, values.reshape(len(values), -1), kernel="thin_plate_spline")
+    return lambda points: rbf(np.asarray(points) / scale)
+
+
+def resample_rbf(coords: np.ndarray, stack: np.ndarray, grid: LightGrid) -> Iterator[tuple[int, np.ndarray]]:
+    """Thin-plate-spline RBF samples at the grid nodes (clamped at 0), yielded as ``(flat
+    node index, float32 sample)``, evaluated a bounded chunk of nodes at a time."""
     nodes = grid.positions().reshape(-1, 3)[:, :2]
-    flat = stack.reshape(len(stack), -1)
-    scale = np.ptp(coords, axis=0).max()
-    rbf = RBFInterpolator(coords / scale, flat, kernel="thin_plate_spline")
-    return rbf(nodes / scale).astype(np.float32).reshape(len(nodes), *stack.shape[1:])
+    rbf = _rbf(coords, stack)
+    step = max(1, RBF_CHUNK // (8 * stack[0].size))
+    for start in range(0, len(nodes), step):
+        out = rbf(nodes[start:start + step])
+        for k, row in enumerate(out):
+            yield start + k, np.maximum(row, 0).astype(np.float32).reshape(stack.shape[1:])
 
 
 def hull_vertices(coords: np.ndarray) -> np.ndarray:
@@ -113,8 +136,8 @@ def leave_one_out(coords: np.ndarray, stack: np.ndarray, i_max: float, method: s
     if None). Returns ``max_map`` and ``rms_map`` float64 ``(H, W)`` (0 where not usable),
     ``lights`` (how many were left out) and ``skipped_hull``.
     """
-    if method not in INTERPOLATORS:
-        raise ResampleError(f"interpolator must be one of {INTERPOLATORS}, not {method!r}")
+    if method not in ("linear", "rbf"):
+        raise ResampleError(f"leave-one-out needs 'linear' or 'rbf', not {method!r}")
     hull = set(hull_vertices(coords).tolist())
     interior = [n for n in range(len(coords)) if n not in hull]
     h, w = stack.shape[1:3]
@@ -126,12 +149,7 @@ def leave_one_out(coords: np.ndarray, stack: np.ndarray, i_max: float, method: s
             idx, wt, _ = linear_weights(triangulate(coords[keep]), coords[n:n + 1])
             pred = sum(stack[keep[idx[0, k]]].astype(np.float64) * wt[0, k] for k in range(3))
         else:
-            from scipy.interpolate import RBFInterpolator
-
-            scale = np.ptp(coords, axis=0).max()
-            rbf = RBFInterpolator(coords[keep] / scale, stack[keep].reshape(len(keep), -1),
-                                  kernel="thin_plate_spline")
-            pred = rbf(coords[n:n + 1] / scale).reshape(stack.shape[1:])
+            pred = np.maximum(_rbf(coords[keep], stack[keep])(coords[n:n + 1]), 0).reshape(stack.shape[1:])
         err = (np.abs(pred - stack[n]) * (255.0 / i_max)).max(axis=-1)
         worst = np.maximum(worst, err)
         sq += err**2

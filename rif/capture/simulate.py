@@ -240,7 +240,8 @@ def _description(scene, kind, fmt, cam, lf, lights, centre, dome_radius, k, i_re
             "--response", "linear" if cam.bits == 32 else cam.response.spec(), "--i-max", f"{i_ref:.9g}"]
     if kind == "dome":
         args += ["--centre", ",".join(f"{x:.9g}" for x in centre), "--dome-radius", f"{dome_radius:g}"]
-    desc = {"scene": scene.name, "i_max": i_ref, "kind": kind, "format": fmt, "bits": cam.bits, "response": cam.response.spec(),
+    desc = {"scene": scene.name, "i_max": i_ref, "kind": kind, "format": fmt, "bits": cam.bits,
+            "response": cam.response.spec(),
             "full_well": cam.full_well, "read_noise": cam.read_noise, "images": len(lights),
             "light_file": str(lf), "exposures": sorted({float(x) for x in k}),
             "reference_exposure": float(k[0]), "import_args": args}

@@ -53,8 +53,8 @@ def test_bad_captures_exit_2_with_one_line_and_no_field(tmp_path, capsys):
     (tmp_path / "empty").mkdir()
     cases.append((tmp_path / "empty", "no light file"))
     for name, text, fragment in (
-        ("count", [str(len(lp))] + lp[1:-1], "count line says"),
-        ("missing", lp[:1] + [lp[1].replace("img_0000", "gone")] + lp[2:], "missing"),
+        ("count", [str(len(lp)), *lp[1:-1]], "count line says"),
+        ("missing", [lp[0], lp[1].replace("img_0000", "gone"), *lp[2:]], "missing"),
     ):
         (cap / f"{name}.lp").write_text("\n".join(text) + "\n")
         cases.append((cap / f"{name}.lp", fragment))

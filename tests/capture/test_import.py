@@ -111,7 +111,7 @@ def test_scattered_import_matches_linear_interpolation_of_the_truth(tmp_path, ki
     desc = simulate_capture(scene, tmp_path, kind, "png", cam, np.random.default_rng(seed), count=60)
     mode = "directions" if kind == "directions" else "positions"
     i_ref = desc["i_max"]
-    result = import_capture(tmp_path, options(scene, cam, lights=mode, i_max=i_ref))
+    result = import_capture(tmp_path, options(scene, cam, lights=mode, i_max=i_ref, interpolator="linear"))
     f = result.field
     assert f.light_kind == ("directional" if kind == "directions" else "point")
     lights = lights_for(kind, scene, 60, np.random.default_rng(seed))  # the same draws as the capture
@@ -159,3 +159,34 @@ def test_exposure_brackets_from_exif_and_from_the_light_file(tmp_path):
         unnormalised = import_capture(folder, options(scene, cam, lights="positions", exposure="none")).field
         assert np.abs(unnormalised.samples - clean.samples)[..., 0][:, :, seen].max() * 255 / scene.i_max > 10, \
             "ignoring the brackets must show"
+
+
+def test_rbf_resampling_within_its_cardinal_noise_bound(tmp_path):
+    """The RBF is linear in the data: node value = sum_k c_k(node) image_k, with cardinal
+    weights c (the interpolant of the identity); noise std <= ||c||_2 * the largest sigma,
+    rounding <= ||c||_1 * half a code."""
+    from scipy.interpolate import RBFInterpolator
+
+    scene = small_scene()
+    cam = CameraModel(bits=16, response=Response("linear"))
+    seed = int(fresh_rng("rbf").integers(2**31))
+    simulate_capture(scene, tmp_path, "random", "png", cam, np.random.default_rng(seed), count=40)
+    result = import_capture(tmp_path, options(scene, cam, lights="positions", interpolator="rbf"))
+    f = result.field
+    assert result.report["interpolator"] == "rbf"
+    lights = lights_for("random", scene, 40, np.random.default_rng(seed))
+    coords = np.array([x.position[:2] for x in lights])
+    stack = _clean_stack(scene, lights)
+    nodes = f.grid.positions().reshape(-1, 3)[:, :2]
+    expected = np.maximum(RBFInterpolator(coords, stack.reshape(40, -1), kernel="thin_plate_spline")(nodes), 0)
+    cardinal = RBFInterpolator(coords, np.eye(40), kernel="thin_plate_spline")(nodes)  # (G, N)
+    x_max = stack.max(axis=0)[..., 0] / scene.i_max
+    sigma = np.sqrt(x_max / cam.full_well + cam.read_noise**2)
+    l2, l1 = np.linalg.norm(cardinal, axis=1), np.abs(cardinal).sum(axis=1)
+    tol = 255 * (NOISE_SIGMAS * l2[:, None, None] * sigma + l1[:, None, None] * 0.5 / 65535)
+    seen = f.mask if f.mask is not None else np.ones(x_max.shape, bool)
+    got = f.samples.reshape(len(nodes), *stack.shape[1:])[..., 0]
+    err = np.abs(got - expected.reshape(got.shape)) * 255 / scene.i_max
+    excess = float((err - tol)[:, seen].max())
+    assert excess <= 0, f"an RBF sample exceeds its noise bound by {excess:.3f} greylevels"
+    assert float(err[:, seen].max()) > 0

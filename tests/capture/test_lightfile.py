@@ -63,7 +63,7 @@ def test_images_resolve_case_insensitively_relative_to_the_light_file(tmp_path):
     paths, unused = resolve_images(read_light_file(tmp_path / "l.lp"))
     assert paths == [tmp_path / "sub" / "Img_A.PNG"] and unused == ["extra.png"]
     (tmp_path / "m.lp").write_text("2\nsub/img_a.png 0 0 1\nnope.png 0 0 1\n")
-    with pytest.raises(LightFileError, match="1 listed images are missing.*nope.png"):
+    with pytest.raises(LightFileError, match=r"1 listed images are missing.*nope\.png"):
         resolve_images(read_light_file(tmp_path / "m.lp"))
 
 
