@@ -2,9 +2,9 @@
 
 ``python -m app.bench.import_errors [--scene S] [--resolution WxH]`` photographs the scene
 with the simulated camera (16-bit and 8-bit sRGB PNG), imports each capture, relights
-novel lights inside the capture's light range and reports the greylevel error against
-the truth (max, p99, mean over unmasked pixels), and the leave-one-out error the import
-reports. A directional field is read at the novel direction's ``(u, v)`` (pure
+novel lights inside the capture's light range and reports the greylevel error (of the
+capture's ``I_max``) against the truth (max, p99, mean over unmasked pixels), and the
+leave-one-out error the import reports. A directional field is read at the novel direction's ``(u, v)`` (pure
 interpolation); a dome captured as directions is relit as ``field(u, v) / R^2``, as a
 tangent-plane grid as the on-plane query of the light moved onto that plane, scaled by
 ``(R / t)^2``; both are compared with the truth of the real point light on the dome.
@@ -58,13 +58,13 @@ def _relit(f, kind: str, w, centre, dome_as: str):
 def measure(scene, kind: str, bits: int, dome_as: str, rng) -> dict:
     cam = CameraModel(bits=bits, response=Response("srgb"))
     with tempfile.TemporaryDirectory() as tmp:
-        simulate_capture(scene, Path(tmp), "dome" if kind == "dome" else kind, "png", cam,
+        desc = simulate_capture(scene, Path(tmp), "dome" if kind == "dome" else kind, "png", cam,
                          np.random.default_rng(int(rng.integers(2**31))), count=120, dome_radius=DOME_RADIUS)
         K = scene.camera.K
         centre = object_centre(scene)
         opts = ImportOptions(lights="positions" if kind in ("grid", "jittered", "random") else "directions",
                              radiometry=Radiometry(cam.response), K=(K[0, 0], K[1, 1], K[0, 2], K[1, 2]),
-                             camera_centre=tuple(scene.camera.C), i_max=scene.i_max,
+                             camera_centre=tuple(scene.camera.C), i_max=desc["i_max"],
                              centre=tuple(centre) if kind == "dome" else (0.0, 0.0, 0.0),
                              dome_radius=DOME_RADIUS if kind == "dome" else None, dome_as=dome_as)
         result = import_capture(tmp, opts)
@@ -80,7 +80,7 @@ def measure(scene, kind: str, bits: int, dome_as: str, rng) -> dict:
         else:
             truth_light = PointLight(tuple(centre + DOME_RADIUS * light))
         truth = exposure(scene, gbuf, [truth_light], surf)
-        s = error_stats(greylevel_error(_relit(f, kind, light, centre, dome_as), truth, scene.i_max), f.mask)
+        s = error_stats(greylevel_error(_relit(f, kind, light, centre, dome_as), truth, desc["i_max"]), f.mask)
         worst.append(s.max)
         p99.append(s.p99)
         mean.append(s.mean)
@@ -96,6 +96,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--scene", default="lambert-sphere")
     p.add_argument("--resolution", default="64x48")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--kinds", default="grid,jittered,random,directions,dome-as-directions,dome-as-tangent",
+                   help="comma-separated rows to measure")
     args = p.parse_args(argv)
     w, h = (int(x) for x in args.resolution.split("x"))
     scene = load_scene(args.scene).with_resolution(w, h)
@@ -104,8 +106,8 @@ def main(argv: list[str] | None = None) -> int:
     scene = replace(scene, grid=LightGrid.covering(scene.grid.q_range, scene.grid.r_range, 0.4))
     rng = np.random.default_rng(args.seed)
     rows = []
-    for kind, dome_as in (("grid", ""), ("jittered", ""), ("random", ""), ("directions", ""),
-                          ("dome", "directions"), ("dome", "tangent")):
+    for name in args.kinds.split(","):
+        kind, _, dome_as = name.partition("-as-")
         for bits in (16, 8):
             rows.append(measure(scene, kind, bits, dome_as or "directions", rng))
             print(json.dumps(rows[-1]), file=sys.stderr)
