@@ -50,7 +50,12 @@ def register(subparsers) -> None:
     c.add_argument("--camera-centre", default="0,0,0", metavar="X,Y,Z", help="camera centre (world frame)")
     s = p.add_argument_group("resampling (scattered lights)")
     s.add_argument("--spacing", default="auto",
-                   help="grid spacing: a number, or auto (the capture's density: sqrt(hull area / N))")
+                   help="grid spacing: a number, or auto (with --brdf/--zmin: the 2D-safe bound, for a "
+                        "directional field in (u, v) the bound over z_min; else the capture's density, "
+                        "sqrt(hull area / N))")
+    s.add_argument("--brdf", default=None, metavar="SPEC", help="the object's BRDF, for --spacing auto")
+    s.add_argument("--zmin", type=float, default=None, help="nearest depth from the light plane, with --brdf")
+    s.add_argument("--tolerance", type=float, default=16.0, help="greylevels, with --brdf (default 16)")
     s.add_argument("--interpolator", choices=("auto", "linear", "rbf"), default="auto",
                    help="thin-plate RBF (lower leave-one-out error, measured) or Delaunay-linear (streams, "
                         "convex); auto: RBF when its coefficients fit 512 MiB")
@@ -70,6 +75,8 @@ def options_from(args):
     from rif.capture.radiometry import Radiometry, parse_response
 
     spacing = None
+    if (args.brdf is None) != (args.zmin is None):
+        raise InputError("--brdf and --zmin go together (the bound needs both)")
     if args.spacing != "auto":
         try:
             spacing = float(args.spacing)
@@ -82,7 +89,8 @@ def options_from(args):
         exposure=args.exposure, i_max=args.i_max,
         K=parse_floats(args.K, 4, "--K") if args.K else None, fov_deg=args.fov,
         sensor_width_mm=args.sensor_width, camera_centre=parse_floats(args.camera_centre, 3, "--camera-centre"),
-        spacing=spacing, interpolator=args.interpolator, resample=args.resample, progress=progress_enabled(args))
+        spacing=spacing, bound=(args.brdf, args.zmin, args.tolerance) if args.brdf else None,
+        interpolator=args.interpolator, resample=args.resample, progress=progress_enabled(args))
 
 
 def _write_map(path: str, values: np.ndarray) -> None:

@@ -60,7 +60,8 @@ class ImportOptions:
     fov_deg: float | None = None
     sensor_width_mm: float | None = None
     camera_centre: tuple = (0.0, 0.0, 0.0)
-    spacing: float | None = None  # None: the capture density
+    spacing: float | None = None  # None: the bound (with ``bound``) or the capture density
+    bound: tuple | None = None  # (BRDF spec, z_min, tolerance in greylevels) for the spacing
     interpolator: str = "auto"
     resample: str = "auto"  # auto | always (never keep a lattice as is)
     progress: bool = False
@@ -181,7 +182,9 @@ def _direct(stream, lattice: tuple[LightGrid, np.ndarray], shape: tuple) -> tupl
 def _scattered(stream, place: Placement, opts: ImportOptions, i_max: float, shape: tuple) -> tuple:
     n_lights = len(place.coords)
     density = density_spacing(place.coords)
-    spacing = density if opts.spacing is None else float(opts.spacing)
+    spacing, rule = (float(opts.spacing), "given") if opts.spacing is not None else (density, "capture density")
+    if opts.spacing is None and opts.bound is not None:
+        spacing, rule = bound_spacing(opts.bound, i_max, place.kind), "2D-safe bound of --brdf at --zmin"
     if not spacing > 0:
         raise CaptureImportError(f"--spacing must be > 0, not {spacing}")
     grid = grid_over(place.coords, spacing)
@@ -201,12 +204,24 @@ def _scattered(stream, place: Placement, opts: ImportOptions, i_max: float, shap
     loo = leave_one_out(place.coords, stack, i_max, method, usable=saturated == 0)
     good = saturated == 0
     info = {"grid": grid, "method": f"scattered, resampled ({method})", "interpolator": method,
-            "density_spacing": density, "spacing": spacing,
+            "density_spacing": density, "spacing": spacing, "spacing_rule": rule,
             "loo_lights": loo["lights"], "loo_skipped_hull": loo["skipped_hull"],
             "loo_max": float(loo["max_map"][good].max()) if good.any() else None,
             "loo_p99": float(np.percentile(loo["max_map"][good], 99)) if good.any() else None,
             "loo_rms": float(np.sqrt(np.mean(loo["rms_map"][good] ** 2))) if good.any() else None}
     return samples, saturated, info, loo["max_map"]
+
+
+def bound_spacing(bound: tuple, i_max: float, kind: str) -> float:
+    """The grid spacing the 2D-safe bound asks for: ``(brdf spec, z_min, tolerance)`` at the
+    field's ``I_max``; for a directional field, in ``(u, v)``: the spacing over ``z_min``
+    (near the axis ``du = dtheta``, rif.theory.sampling.dtheta)."""
+    from rif.theory.brdf import parse_brdf
+    from rif.theory.sampling import ViewCone, spacing_for
+
+    spec, z_min, tolerance = bound
+    step = spacing_for([parse_brdf(spec)], z_min, tolerance, i_max, ViewCone((0.0, 0.0, -1.0), math.radians(25.0)))
+    return step / z_min if kind == "directional" else step
 
 
 def _saturation_mask(saturated: np.ndarray) -> tuple[np.ndarray | None, dict]:

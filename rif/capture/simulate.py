@@ -163,7 +163,7 @@ def write_photo(path: Path, codes: np.ndarray, fmt: str, exposure: float, qualit
         else:
             im = Image.fromarray(codes[..., 0] if codes.shape[-1] == 1 else codes)
             extra = {"quality": quality} if fmt == "jpeg" else {}
-            im.save(tmp, format="JPEG" if fmt == "jpeg" else "PNG", exif=_exif(exposure), **extra)
+            im.save(tmp, format="JPEG" if fmt == "jpeg" else "PNG", exif=_exif(exposure).tobytes(), **extra)
 
 
 def light_vector(light) -> np.ndarray:
