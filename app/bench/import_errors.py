@@ -43,30 +43,30 @@ def _novel(kind: str, rng, n: int):
     return [np.array([s[k] * np.cos(phi[k]), s[k] * np.sin(phi[k]), -cos_t[k]]) for k in range(n)]
 
 
-def _relit(f, kind: str, w, centre, dome_as: str):
+def _relit(f, kind: str, w, centre, dome_as: str, radius: float):
     if kind in ("grid", "jittered", "random"):
         return relight(f, [w], dtype=np.float64).image
     if kind == "directions" or dome_as == "directions":
         uv = uv_of(w[None])[0]
-        scale = 1.0 if kind == "directions" else 1 / DOME_RADIUS**2
+        scale = 1.0 if kind == "directions" else 1 / radius**2
         return relight(f, [PointLight((uv[0], uv[1], 0.0), scale)], dtype=np.float64).image
-    t = DOME_RADIUS / -w[2]
+    t = radius / -w[2]
     p = centre + t * w
-    return relight(f, [PointLight((p[0], p[1], 0.0), (DOME_RADIUS / t) ** 2)], dtype=np.float64).image
+    return relight(f, [PointLight((p[0], p[1], 0.0), (radius / t) ** 2)], dtype=np.float64).image
 
 
-def measure(scene, kind: str, bits: int, dome_as: str, rng) -> dict:
+def measure(scene, kind: str, bits: int, dome_as: str, rng, radius: float = DOME_RADIUS) -> dict:
     cam = CameraModel(bits=bits, response=Response("srgb"))
     with tempfile.TemporaryDirectory() as tmp:
         desc = simulate_capture(scene, Path(tmp), "dome" if kind == "dome" else kind, "png", cam,
-                         np.random.default_rng(int(rng.integers(2**31))), count=120, dome_radius=DOME_RADIUS)
+                         np.random.default_rng(int(rng.integers(2**31))), count=120, dome_radius=radius)
         K = scene.camera.K
         centre = object_centre(scene)
         opts = ImportOptions(lights="positions" if kind in ("grid", "jittered", "random") else "directions",
                              radiometry=Radiometry(cam.response), K=(K[0, 0], K[1, 1], K[0, 2], K[1, 2]),
                              camera_centre=tuple(scene.camera.C), i_max=desc["i_max"],
                              centre=tuple(centre) if kind == "dome" else (0.0, 0.0, 0.0),
-                             dome_radius=DOME_RADIUS if kind == "dome" else None, dome_as=dome_as)
+                             dome_radius=radius if kind == "dome" else None, dome_as=dome_as)
         result = import_capture(tmp, opts)
     f = result.field
     gbuf = gbuffer(scene)
@@ -78,9 +78,9 @@ def measure(scene, kind: str, bits: int, dome_as: str, rng) -> dict:
         elif kind == "directions":
             truth_light = DirectionalLight(tuple(light))
         else:
-            truth_light = PointLight(tuple(centre + DOME_RADIUS * light))
+            truth_light = PointLight(tuple(centre + radius * light))
         truth = exposure(scene, gbuf, [truth_light], surf)
-        s = error_stats(greylevel_error(_relit(f, kind, light, centre, dome_as), truth, desc["i_max"]), f.mask)
+        s = error_stats(greylevel_error(_relit(f, kind, light, centre, dome_as, radius), truth, desc["i_max"]), f.mask)
         worst.append(s.max)
         p99.append(s.p99)
         mean.append(s.mean)
@@ -96,6 +96,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--scene", default="lambert-sphere")
     p.add_argument("--resolution", default="64x48")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--dome-radius", type=float, default=DOME_RADIUS)
     p.add_argument("--kinds", default="grid,jittered,random,directions,dome-as-directions,dome-as-tangent",
                    help="comma-separated rows to measure")
     args = p.parse_args(argv)
@@ -109,9 +110,10 @@ def main(argv: list[str] | None = None) -> int:
     for name in args.kinds.split(","):
         kind, _, dome_as = name.partition("-as-")
         for bits in (16, 8):
-            rows.append(measure(scene, kind, bits, dome_as or "directions", rng))
+            rows.append(measure(scene, kind, bits, dome_as or "directions", rng, args.dome_radius))
             print(json.dumps(rows[-1]), file=sys.stderr)
-    print(json.dumps({"scene": scene.name, "resolution": args.resolution, "rows": rows}))
+    print(json.dumps({"scene": scene.name, "resolution": args.resolution, "dome_radius": args.dome_radius,
+                      "rows": rows}))
     return 0
 
 
