@@ -190,3 +190,21 @@ def test_rbf_resampling_within_its_cardinal_noise_bound(tmp_path):
     excess = float((err - tol)[:, seen].max())
     assert excess <= 0, f"an RBF sample exceeds its noise bound by {excess:.3f} greylevels"
     assert float(err[:, seen].max()) > 0
+
+
+def test_per_light_intensity_column_divides_each_image(tmp_path):
+    scene = small_scene(1.0)
+    cam = CameraModel(bits=16, response=Response("linear"))
+    rng = fresh_rng("intensity")
+    simulate_capture(scene, tmp_path, "grid", "png", cam, rng, light_file="csv")
+    base = import_capture(tmp_path, options(scene, cam, lights="positions")).field
+    lines = (tmp_path / "lights.csv").read_text().splitlines()
+    powers = rng.choice([0.5, 2.0, 4.0], len(lines) - 1)  # powers of two: the division is exact in float32
+    (tmp_path / "lights.csv").write_text("\n".join([lines[0] + ",intensity"] + [
+        f"{line},{p:g}" for line, p in zip(lines[1:], powers, strict=True)]) + "\n")
+    f = import_capture(tmp_path, options(scene, cam, lights="positions")).field
+    flat_base = base.samples.reshape(-1, *base.shape)
+    flat = f.samples.reshape(-1, *f.shape)
+    # CSV rows are in grid order (row-major, j * nq + i), as the simulated grid writes them
+    for k, p in enumerate(powers):
+        assert np.array_equal(flat[k] * np.float32(p), flat_base[k]), f"light {k}: intensity {p} not divided out"
