@@ -201,7 +201,7 @@ def _scattered(stream, place: Placement, opts: ImportOptions, i_max: float, shap
     resample = resample_linear if method == "linear" else resample_rbf
     for g, out in resample(place.coords, stack, grid):
         samples[divmod(g, grid.nq)] = out
-    loo = leave_one_out(place.coords, stack, i_max, method, usable=saturated == 0)
+    loo = leave_one_out(place.coords, stack, i_max, method, usable=saturated == 0, progress=opts.progress)
     good = saturated == 0
     info = {"grid": grid, "method": f"scattered, resampled ({method})", "interpolator": method,
             "density_spacing": density, "spacing": spacing, "spacing_rule": rule,

@@ -19,6 +19,7 @@ greylevels. Lights on the hull are skipped (their prediction would be extrapolat
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Iterator
 
 import numpy as np
@@ -129,12 +130,13 @@ def hull_vertices(coords: np.ndarray) -> np.ndarray:
 
 
 def leave_one_out(coords: np.ndarray, stack: np.ndarray, i_max: float, method: str = "linear",
-                  usable: np.ndarray | None = None) -> dict:
+                  usable: np.ndarray | None = None, progress: bool = False) -> dict:
     """Per-pixel leave-one-out error of ``method`` in greylevels over the interior lights.
 
     ``stack`` float32 ``(N, H, W, C)``; ``usable`` bool ``(H, W)`` the pixels to judge (all
     if None). Returns ``max_map`` and ``rms_map`` float64 ``(H, W)`` (0 where not usable),
-    ``lights`` (how many were left out) and ``skipped_hull``.
+    ``lights`` (how many were left out) and ``skipped_hull``. ``progress``: a bar on a
+    terminal's stderr.
     """
     if method not in ("linear", "rbf"):
         raise ResampleError(f"leave-one-out needs 'linear' or 'rbf', not {method!r}")
@@ -143,6 +145,10 @@ def leave_one_out(coords: np.ndarray, stack: np.ndarray, i_max: float, method: s
     h, w = stack.shape[1:3]
     worst = np.zeros((h, w))
     sq = np.zeros((h, w))
+    if progress and sys.stderr.isatty():
+        from tqdm import tqdm
+
+        interior = tqdm(interior, unit="light", desc="leave-one-out", leave=False)
     for n in interior:
         keep = np.array([k for k in range(len(coords)) if k != n])
         if method == "linear":

@@ -208,3 +208,27 @@ def test_per_light_intensity_column_divides_each_image(tmp_path):
     # CSV rows are in grid order (row-major, j * nq + i), as the simulated grid writes them
     for k, p in enumerate(powers):
         assert np.array_equal(flat[k] * np.float32(p), flat_base[k]), f"light {k}: intensity {p} not divided out"
+
+
+def test_directions_meeting_a_light_plane_give_the_positions_field(tmp_path):
+    """An .lp of unit directions from an object centre, intersected with the plane the
+    lights were on, must import as the same grid as their positions (and bit-exact samples)."""
+    scene = small_scene(1.0)
+    cam = CameraModel(bits=16, response=Response("linear"))
+    simulate_capture(scene, tmp_path, "grid", "png", cam, fresh_rng("light-plane"))
+    by_position = import_capture(tmp_path, options(scene, cam, lights="positions")).field
+    lines = (tmp_path / "lights.lp").read_text().splitlines()
+    centre = np.array([0.2, -0.1, 3.0])  # world
+    out = [lines[0]]
+    for line in lines[1:]:
+        name, x, y, z = line.split()
+        p = np.array([float(x), -float(y), -float(z)])  # .lp frame -> world
+        w = (p - centre) / np.linalg.norm(p - centre)
+        out.append(f"{name} {w[0]:.17g} {-w[1]:.17g} {-w[2]:.17g}")  # world -> .lp frame
+    (tmp_path / "lights.lp").write_text("\n".join(out) + "\n")
+    f = import_capture(tmp_path, options(scene, cam, lights="directions", centre=tuple(centre),
+                                         light_plane=0.0)).field
+    assert f.light_kind == "point"
+    for name in ("q0", "dq", "nq", "r0", "dr", "nr"):
+        assert np.isclose(getattr(f.grid, name), getattr(by_position.grid, name), rtol=0, atol=1e-9), name
+    assert np.array_equal(f.samples, by_position.samples)
