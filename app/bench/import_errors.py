@@ -4,8 +4,8 @@
 with the simulated camera (16-bit and 8-bit sRGB PNG), imports each capture, relights
 novel lights inside the capture's light range and reports the greylevel error (of the
 capture's ``I_max``) against the truth (max, p99, mean over unmasked pixels), and the
-leave-one-out error the import reports. A directional field is read at the novel direction's ``(u, v)`` (pure
-interpolation); a dome captured as directions is relit as ``field(u, v) / R^2``, as a
+leave-one-out error the import reports. A directional field is relit by a directional light (pure interpolation at
+its ``(u, v)``); a dome captured as directions is relit by the direction with irradiance ``1 / R^2``, as a
 tangent-plane grid as the on-plane query of the light moved onto that plane, scaled by
 ``(R / t)^2``; both are compared with the truth of the real point light on the dome.
 """
@@ -22,7 +22,6 @@ from pathlib import Path
 import numpy as np
 
 from rif.capture.importer import ImportOptions, import_capture
-from rif.capture.placement import uv_of
 from rif.capture.radiometry import Radiometry, Response
 from rif.capture.simulate import CameraModel, object_centre, simulate_capture
 from rif.core.lights import DirectionalLight, PointLight
@@ -46,10 +45,9 @@ def _novel(kind: str, rng, n: int):
 def _relit(f, kind: str, w, centre, dome_as: str, radius: float):
     if kind in ("grid", "jittered", "random"):
         return relight(f, [w], dtype=np.float64).image
-    if kind == "directions" or dome_as == "directions":
-        uv = uv_of(w[None])[0]
+    if kind == "directions" or dome_as == "directions":  # a directional light on a directional field
         scale = 1.0 if kind == "directions" else 1 / radius**2
-        return relight(f, [PointLight((uv[0], uv[1], 0.0), scale)], dtype=np.float64).image
+        return relight(f, [DirectionalLight(tuple(w), scale)], dtype=np.float64).image
     t = radius / -w[2]
     p = centre + t * w
     return relight(f, [PointLight((p[0], p[1], 0.0), (radius / t) ** 2)], dtype=np.float64).image

@@ -124,6 +124,26 @@ def resample_rbf(coords: np.ndarray, stack: np.ndarray, grid: LightGrid) -> Iter
             yield start + k, np.maximum(row, 0).astype(np.float32).reshape(stack.shape[1:])
 
 
+def rbf_loo_rows(coords: np.ndarray) -> np.ndarray:
+    """Rippa's leave-one-out rows of the thin-plate spline: row ``n`` (``(N,)``) dotted with
+    the data gives ``y_n - s_n(x_n)``, the residual at light ``n`` of the spline fitted to
+    the others. With ``M`` the augmented system ``[[Phi, P], [P^T, 0]]`` (``Phi_ij =
+    r^2 log r``, ``P = [1, x, y]``), the residual is ``(M^-1 y)_n / (M^-1)_nn`` (Rippa 1999),
+    one factorisation instead of N fits. Float64 ``(N, N)``."""
+    x = coords / float(np.ptp(coords, axis=0).max())
+    n = len(x)
+    r = np.linalg.norm(x[:, None] - x[None], axis=-1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        phi = np.where(r > 0, r**2 * np.log(r), 0.0)
+    m = np.zeros((n + 3, n + 3))
+    m[:n, :n] = phi
+    m[:n, n] = m[n, :n] = 1.0
+    m[:n, n + 1:] = x
+    m[n + 1:, :n] = x.T
+    inv = np.linalg.inv(m)[:n, :n]
+    return inv / np.diag(inv)[:, None]
+
+
 def hull_vertices(coords: np.ndarray) -> np.ndarray:
     """Indices of the lights on the convex hull."""
     return np.unique(triangulate(coords).convex_hull)
@@ -149,13 +169,15 @@ def leave_one_out(coords: np.ndarray, stack: np.ndarray, i_max: float, method: s
         from tqdm import tqdm
 
         interior = tqdm(interior, unit="light", desc="leave-one-out", leave=False)
+    rows = rbf_loo_rows(coords) if method == "rbf" else None
+    flat = stack.reshape(len(stack), -1)
     for n in interior:
-        keep = np.array([k for k in range(len(coords)) if k != n])
         if method == "linear":
+            keep = np.array([k for k in range(len(coords)) if k != n])
             idx, wt, _ = linear_weights(triangulate(coords[keep]), coords[n:n + 1])
             pred = sum(stack[keep[idx[0, k]]].astype(np.float64) * wt[0, k] for k in range(3))
-        else:
-            pred = np.maximum(_rbf(coords[keep], stack[keep])(coords[n:n + 1]), 0).reshape(stack.shape[1:])
+        else:  # the spline of the others at x_n, clamped at 0 as the resampling is
+            pred = np.maximum(flat[n] - rows[n] @ flat, 0).reshape(stack.shape[1:])
         err = (np.abs(pred - stack[n]) * (255.0 / i_max)).max(axis=-1)
         worst = np.maximum(worst, err)
         sq += err**2

@@ -107,3 +107,4 @@ def test_response_decodes_what_it_encodes_and_exposures_are_relative():
     k, source = relative_exposures("auto", [{"exposure_time": 0.02, "iso": 200, "f_number": 2.0},
                                             {"exposure_time": 0.01, "iso": 200, "f_number": 2.0}], None)
     assert source == "exif" and np.allclose(k, [1.0, 0.5])
+
