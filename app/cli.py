@@ -16,8 +16,8 @@ from rif.errors import InputError
 
 # Subcommand modules, in the order --help lists them.
 COMMANDS = (
-    "demo", "synth", "truth", "relight", "info", "compare", "bound", "depth", "view", "bench",
-    "experiment", "simulate", "import", "plan",
+    "demo", "synth", "truth", "relight", "export", "info", "compare", "bound", "depth", "view",
+    "bench", "experiment", "simulate", "import", "plan",
 )
 
 MODULES = {"import": "import_capture"}  # commands whose module name differs (import is a keyword)

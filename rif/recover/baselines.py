@@ -192,7 +192,11 @@ def _design(model: str, lights: np.ndarray, points: np.ndarray):
     ``(n, L, K)`` (or ``(L, K)``) with rows zeroed where the light is unusable, and
     ``d^2`` ``(n, L)`` (or ``(L,)``), 0 there too.
     """
-    local, d2, use = local_light_vectors(lights, points)
+    if points is None:  # a directional capture: ``lights`` are unit world directions
+        local = to_local(lights)
+        d2, use = np.ones(len(local)), local[..., 2] > 0
+    else:
+        local, d2, use = local_light_vectors(lights, points)
     return basis(model, local) * use[..., None], np.where(use, d2, 0.0)
 
 
@@ -384,26 +388,53 @@ def fit(
         raise BaselineError(
             f"direction_mode must be one of {DIRECTION_MODES}, not {direction_mode!r}"
         )
+    if field.light_kind == "directional":
+        return _fit_directional(field, model, centre, centre_depth)
     if direction_mode == "per-pixel" and field.depth is None:
         raise BaselineError(
             "direction_mode='per-pixel' needs the field's depth (Z channel); give one, or use "
             "direction_mode='centre' with centre=(x, y, z) or centre_depth=a"
         )
     c_pt = object_centre(field, centre, centre_depth)
-    nr, nq, h, w, c = field.samples.shape
-    lights = field.grid.positions().reshape(-1, 3)
-    flat = field.samples.reshape(nr * nq, h * w, c)
     points = own = None
     if direction_mode == "per-pixel":
         a, own = surface_points(field)
         points = np.where(own[..., None], a, c_pt)
+    lights = field.grid.positions().reshape(-1, 3)
+    coef, chroma = _fit_pixels(field, model, lights, points, c_pt)
+    return BaselineFit(model, coef, chroma, direction_mode, c_pt, points, own)
+
+
+def capture_directions(field: Field) -> np.ndarray:
+    """Unit world directions towards the lights of a directional field's grid, ``(L, 3)``:
+    ``w = (u, v, -1) / |(u, v, -1)|`` for the grid's ``(u, v)`` (paper Sec. 7)."""
+    uv = field.grid.positions().reshape(-1, 3)
+    d = np.concatenate([uv[:, :2], -np.ones((len(uv), 1))], axis=1)
+    return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def _fit_directional(field: Field, model: str, centre, centre_depth) -> BaselineFit:
+    """A directional field's fit: one set of directions (the capture's) for every pixel,
+    unit irradiance (no distance to normalise). ``direction_mode`` is ``"capture"``."""
+    has_centre = centre is not None or field.depth is not None or centre_depth is not None
+    c_pt = object_centre(field, centre, centre_depth) if has_centre else np.full(3, np.nan)
+    coef, chroma = _fit_pixels(field, model, capture_directions(field), None, c_pt)
+    return BaselineFit(model, coef, chroma, "capture", c_pt)
+
+
+def _fit_pixels(field: Field, model: str, lights: np.ndarray, points, c_pt):
+    """Per-pixel least squares in chunks: ``(coef float32, chroma float32 | None)``;
+    ``points`` None for a directional capture (``lights`` are directions)."""
+    nr, nq, h, w, c = field.samples.shape
+    flat = field.samples.reshape(nr * nq, h * w, c)
     k = TERMS[model]
     step = max(1, CHUNK_BYTES // (8 * len(lights) * (k + c + 3)))
     coef = np.empty((h * w, k, 1 if model == "ptm-lrgb" else c))
     chroma = np.empty((h * w, c)) if model == "ptm-lrgb" else None
+    directional = field.light_kind == "directional"
     for s in range(0, h * w, step):
         sl = slice(s, min(s + step, h * w))
-        origin = c_pt if points is None else points.reshape(-1, 3)[sl]
+        origin = None if directional else c_pt if points is None else points.reshape(-1, 3)[sl]
         part, part_chroma = _fit_chunk(model, lights, origin, flat[:, sl])
         coef[sl] = part
         if chroma is not None:
@@ -412,4 +443,4 @@ def fit(
     if model == "ptm-lrgb":
         coef = coef[:, :, 0]
         chroma = chroma.reshape(h, w, c).astype(np.float32)
-    return BaselineFit(model, coef.astype(np.float32), chroma, direction_mode, c_pt, points, own)
+    return coef.astype(np.float32), chroma
