@@ -14,11 +14,25 @@ import sys
 
 from rif.errors import InputError
 
-# Subcommand modules, in the order --help lists them.
-COMMANDS = (
-    "demo", "synth", "truth", "relight", "export", "info", "compare", "bound", "depth", "view",
-    "bench", "experiment", "simulate", "import", "plan",
-)
+# Subcommand modules, in the order --help lists them, with their one-line help. Only the
+# command being run is imported (``rif --help`` imports none: start-up stays short).
+COMMANDS = {
+    "demo": "synthesise, relight and check a scene end to end",
+    "synth": "render a scene's field",
+    "truth": "render a scene exactly under lights",
+    "relight": "relight a field (or a .ptm/.rti/relight file) under novel lights",
+    "export": "write a field as .ptm, .rti or a relight folder",
+    "info": "describe a field file",
+    "compare": "greylevel error between two EXR images",
+    "bound": "sampling bounds: B2, light spacing, depth error, depth layers",
+    "depth": "recover depth for a field by a layer search",
+    "view": "interactive viewer: drag lights over the relit image",
+    "bench": "benchmarks: GL vs NumPy vs the memory floor",
+    "experiment": "reproduce the paper's experiments (Figs. 4, 10, 11)",
+    "simulate": "photograph a preset as a capture folder",
+    "import": "import a capture (photos + light file) as a field",
+    "plan": "plan a capture: light positions for a tolerance or a budget",
+}
 
 MODULES = {"import": "import_capture"}  # commands whose module name differs (import is a keyword)
 
@@ -29,14 +43,28 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(f"{self.prog}: error: {message}") from None
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _chosen(argv: list[str] | None) -> str | None:
+    """The subcommand named in ``argv`` (the first word that is not an option)."""
+    for token in argv or ():
+        if not token.startswith("-"):
+            return token if token in COMMANDS else None
+    return None
+
+
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The parser; only the command named in ``argv`` is imported and fully registered
+    (``argv=None``: every command, e.g. for documentation)."""
     parser = _Parser(
         prog="rif",
         description="Relighting with the reflected irradiance field (Lin et al., IJCV 2002).",
     )
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     subparsers.required = True
-    for name in COMMANDS:
+    chosen = _chosen(argv)
+    for name, text in COMMANDS.items():
+        if argv is not None and name != chosen:
+            subparsers.add_parser(name, help=text)
+            continue
         try:
             module = importlib.import_module(f"app.commands.{MODULES.get(name, name)}")
         except ModuleNotFoundError as exc:
@@ -71,8 +99,8 @@ def _join_negative_values(argv: list[str]) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
     argv = _join_negative_values(sys.argv[1:] if argv is None else list(argv))
+    parser = build_parser(argv)
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:

@@ -14,6 +14,11 @@ On a directional field (``rif info`` says ``directional``; ``rif synth
 field (interpolation at their ``(u, v)``), every point light is relit from depth (the
 direction from the surface point to the light, gain ``1/|AL|^2``).
 
+Batch: ``--lights FILE`` (.lp, .csv, .json) or ``--path orbit:N[,ELEV]|circle:N,RADIUS[,Z]``
+with ``--out-dir DIR`` writes one image per light in one process (all or nothing;
+``--animation OUT.gif|OUT.mp4`` too). FIELD may also be a ``.ptm``, ``.rti`` or relight
+folder: it is relit from its fitted basis.
+
 Backends: ``gl`` (3D textures + GLSL, the default when an OpenGL 3.3 context can be
 made) or ``numpy`` (the float64/float32 reference). PNG output is linear greylevels
 ``255 * E / I_max`` unless ``--display srgb``.
@@ -23,18 +28,22 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from rif.errors import InputError
 from rif.io.fieldfile import read_field
 from rif.io.images import DISPLAYS, write_image
-from rif.core.layers import LayeredDepth, layer_depth, parse_layers
 from rif.core.lights import DirectionalLight, PointLight, needs_depth, needs_depth_message
 from rif.core.metrics import DEFAULT_TOLERANCE
 from rif.core.relight import POLICIES, NumpyRelighter
 
 from ._common import add_json, add_lights, emit, lights_from
+from .relight_batch import add_batch_options, run_batch, wants_batch_or_fitted
+
+if TYPE_CHECKING:
+    from rif.core.layers import LayeredDepth
 
 
 LAYER_NOTE = ("depth layers bound the error of point lights behind the qr plane (Eq. (5): "
@@ -49,9 +58,10 @@ DIRECTIONAL_LAYER_NOTE = ("on a directional field the depth layers' Eq. (5) guar
 def register(subparsers) -> None:
     p = subparsers.add_parser("relight", help="relight a field under novel lights",
                               description=__doc__)
-    p.add_argument("field", help="field file (.exr)")
+    p.add_argument("field", help="field file (.exr), or a .ptm, .rti or relight folder")
     add_lights(p)
-    p.add_argument("-o", "--out", required=True, help="output image (.exr linear float32 or .png)")
+    p.add_argument("-o", "--out", default=None,
+                   help="output image (.exr linear float32 or .png); batch: --out-dir")
     p.add_argument("--backend", choices=("gl", "numpy"), default=None,
                    help="gl (default when OpenGL 3.3 is available) or numpy")
     p.add_argument("--variant", choices=("hardware", "exact"), default="hardware",
@@ -74,6 +84,7 @@ def register(subparsers) -> None:
     p.add_argument("--tolerance", type=float, default=DEFAULT_TOLERANCE,
                    help="greylevels of off-plane error the auto layers allow (default 16)")
     p.add_argument("--display", choices=DISPLAYS, default="linear", help="PNG encoding")
+    add_batch_options(p)
     add_json(p)
     p.set_defaults(func=run)
 
@@ -126,9 +137,14 @@ def read_depth_map(path: str | Path, shape: tuple[int, int]) -> np.ndarray:
 
 def _depth_for(args, field, lights) -> tuple[np.ndarray | LayeredDepth | None, dict]:
     """The depth the lights need (none for on-plane lights) and its JSON figures."""
+    depth_needed = needs_depth(lights, field.light_kind)
+    if not depth_needed and args.layers == "exact":  # the default: nothing to import
+        return None, {"depth": None, "layers": None, "notes": []}
+    from rif.core.layers import LayeredDepth, layer_depth, parse_layers
+
     mode = parse_layers(args.layers)
     directional = field.light_kind == "directional"
-    if not needs_depth(lights, field.light_kind):
+    if not depth_needed:
         return None, {"depth": None, "layers": None, "notes": []}
     depth = read_depth_map(args.depth, field.shape[:2]) if args.depth else None
     if depth is None and field.depth is None:
@@ -147,6 +163,10 @@ def _depth_for(args, field, lights) -> tuple[np.ndarray | LayeredDepth | None, d
 
 
 def run(args) -> int:
+    if wants_batch_or_fitted(args):
+        return run_batch(args)
+    if not args.out:
+        raise InputError("give -o OUT (one image) or --out-dir DIR with --lights/--path")
     lights = lights_from(args)
     field = read_field(args.field)
     depth, depth_figures = _depth_for(args, field, lights)

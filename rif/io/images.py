@@ -13,7 +13,6 @@ from pathlib import Path
 
 import numpy as np
 import OpenEXR
-from PIL import Image
 
 from rif.errors import InputError
 from rif.io.atomic import atomic_path
@@ -50,6 +49,8 @@ def write_image(
         raise ValueError(f"{path}: the image holds NaN or Inf; refusing to write it")
     with atomic_path(path) as tmp:
         if suffix == ".png":
+            from PIL import Image  # imported only for PNGs (start-up time)
+
             pixels = to_display(image, i_max, display)
             Image.fromarray(pixels[..., 0] if c == 1 else pixels).save(tmp, format="PNG")
         else:

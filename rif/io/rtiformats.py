@@ -9,12 +9,15 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from rif.errors import InputError
-from rif.io.rtifile import FittedFile
-from rif.recover.baselines import BaselineFit
+
+if TYPE_CHECKING:  # the readers and writers are imported when used (start-up time)
+    import numpy as np
+
+    from rif.io.rtifile import FittedFile
+    from rif.recover.baselines import BaselineFit
 
 FORMATS = ("ptm", "rti", "relight")
 # The bases each format holds (first: the default).
