@@ -18,6 +18,7 @@ declared bound), and against the scene's truth when the field records its preset
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -101,16 +102,28 @@ def _truth(field, lights):
     return [exposure(scene, gbuf, [x]) for x in lights]
 
 
-def _truth_errors(field, basis, quantised, irradiance: float) -> dict | None:
+def covered_angle(field, centre) -> float:
+    """Degrees off the camera axis within which a directional light stays inside the
+    capture's grid as seen from the object centre (the directions the samples cover)."""
+    g = field.grid
+    (q0, q1), (r0, r1) = g.q_range, g.r_range
+    if field.light_kind == "directional":
+        half = min(q1, -q0, r1, -r0)  # the grid is over (u, v) = tan of the angle
+        return math.degrees(math.atan(max(half, 1e-6)))
+    half = min(q1 - centre[0], centre[0] - q0, r1 - centre[1], centre[1] - r0)
+    return math.degrees(math.atan(max(half, 1e-6) / centre[2]))
+
+
+def _truth_errors(field, basis, quantised, irradiance: float, angle: float) -> dict | None:
     from rif.core.relight import relight
     from rif.recover.basis_error import image_error, random_directions
 
-    lights = random_directions(np.random.default_rng(SEED + 1), TRUTH_LIGHTS, irradiance)
+    lights = random_directions(np.random.default_rng(SEED + 1), TRUTH_LIGHTS, irradiance, angle)
     truth = _truth(field, lights)
     if truth is None:
         return None
-    out = {"lights": f"{TRUTH_LIGHTS} random directional lights within 60 deg of the axis, "
-                     "irradiance 1 / d_ref^2",
+    out = {"lights": f"{TRUTH_LIGHTS} random directional lights within {angle:.1f} deg of "
+                     "the axis (the capture's coverage), irradiance 1 / d_ref^2",
            "basis": image_error(basis, lights, truth, field.i_max, field.mask),
            "file": image_error(quantised, lights, truth, field.i_max, field.mask)}
     if field.depth is not None or field.light_kind == "directional":
@@ -148,7 +161,9 @@ def _measure(field, basis, written, back, gain, args) -> dict:
             return tqdm(items, desc="measuring", unit="light", leave=False)
     # The viewer's unit light: irradiance 1 / d_ref^2 in the field's units (see gain).
     irradiance = gain * field.i_max / 255.0
-    lights = random_directions(np.random.default_rng(SEED), QUANTISATION_LIGHTS, irradiance)
+    angle = covered_angle(field, basis.centre)
+    lights = random_directions(np.random.default_rng(SEED), QUANTISATION_LIGHTS, irradiance,
+                               angle)
     errors = {"basis_vs_field": sample_error(basis, field, progress=bar),
               "file_vs_field": sample_error(quantised, field, progress=bar),
               "file_vs_basis": dict(pair_error(quantised, reference, lights, field.i_max,
@@ -156,7 +171,7 @@ def _measure(field, basis, written, back, gain, args) -> dict:
                                     declared=written.pop("declared_error"))}
     if reference is not basis:
         errors["compressed_vs_field"] = sample_error(reference, field, progress=bar)
-    truth = _truth_errors(field, basis, quantised, irradiance)
+    truth = _truth_errors(field, basis, quantised, irradiance, angle)
     if truth is not None:
         errors["truth"] = truth
     return errors
