@@ -124,23 +124,14 @@ def _truth_errors(field, basis, quantised, irradiance: float, angle: float) -> d
         return None
     out = {"lights": f"{TRUTH_LIGHTS} random directional lights within {angle:.1f} deg of "
                      "the axis (the capture's coverage), irradiance 1 / d_ref^2",
-           "basis": image_error(basis, lights, truth, field.i_max, field.mask),
-           "file": image_error(quantised, lights, truth, field.i_max, field.mask)}
-    if field.depth is not None or field.light_kind == "directional":
+           "basis": image_error([basis.evaluate(x) for x in lights], truth, field.i_max,
+                                field.mask),
+           "file": image_error([quantised.evaluate(x) for x in lights], truth, field.i_max,
+                               field.mask)}
+    if field.depth is not None and field.light_kind == "point":
         rif_images = [relight(field, [x], dtype=np.float64).image for x in lights]
-        out["rif_relight"] = image_error(_Images(lights, rif_images), lights, truth,
-                                         field.i_max, field.mask)
+        out["rif_relight"] = image_error(rif_images, truth, field.i_max, field.mask)
     return out
-
-
-class _Images:
-    """Precomputed images behind the ``evaluate(light)`` of a basis."""
-
-    def __init__(self, lights, images):
-        self._by_id = {id(x): im for x, im in zip(lights, images, strict=True)}
-
-    def evaluate(self, light):
-        return self._by_id[id(light)]
 
 
 def _measure(field, basis, written, back, gain, args) -> dict:

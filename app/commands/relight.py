@@ -56,7 +56,7 @@ DIRECTIONAL_LAYER_NOTE = ("on a directional field the depth layers' Eq. (5) guar
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("relight", help="relight a field under novel lights",
+    p = subparsers.add_parser("relight", help="relight a field (or a .ptm/.rti/relight file) under novel lights",
                               description=__doc__)
     p.add_argument("field", help="field file (.exr), or a .ptm, .rti or relight folder")
     add_lights(p)

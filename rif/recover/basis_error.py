@@ -8,7 +8,7 @@ channel per pixel):
   lights at the grid positions, or the capture's directions for a directional field);
 - ``pair_error``: two bases under the same lights (a file read back against the basis it
   was written from: the quantisation it added);
-- ``image_error``: a basis against reference images (the truth of a known scene).
+- ``image_error``: images against references (the truth of a known scene).
 """
 
 from __future__ import annotations
@@ -66,11 +66,11 @@ def pair_error(a: BaselineFit, b: BaselineFit, lights: Sequence[Light], i_max: f
     return summarise([_grey(a.evaluate(x), b.evaluate(x), i_max) for x in lights], mask)
 
 
-def image_error(fit: BaselineFit, lights: Sequence[Light], references: Sequence[np.ndarray],
-                i_max: float, mask: np.ndarray | None = None) -> dict:
-    """``fit`` under each light against its reference image."""
-    return summarise([_grey(fit.evaluate(x), ref, i_max)
-                      for x, ref in zip(lights, references, strict=True)], mask)
+def image_error(images: Sequence[np.ndarray], references: Sequence[np.ndarray], i_max: float,
+                mask: np.ndarray | None = None) -> dict:
+    """Images (a basis or a relighter under some lights) against reference images."""
+    return summarise([_grey(a, b, i_max) for a, b in zip(images, references, strict=True)],
+                     mask)
 
 
 def random_directions(rng: np.random.Generator, count: int, irradiance: float = 1.0,

@@ -180,3 +180,17 @@ def test_one_light_numpy_relight_imports_no_gl_gui_or_plot_module(tmp_path):
     mods = _imported(["relight", str(path), "--light", "0.1,0.2", "-o", str(tmp_path / "x.exr"),
                       "--backend", "numpy"])
     assert "numpy" in mods and not set(mods) & set(HEAVY), mods
+
+
+def test_export_of_a_directional_field_uses_the_capture_lights(tmp_path, capsys):
+    from rif.core.field import Field
+
+    rng = fresh_rng("export-directional")
+    base = random_field(rng)
+    grid = LightGrid(-0.8, 0.4, 5, -0.6, 0.4, 4)
+    field = Field(base.samples, grid, base.camera, base.i_max, light_kind="directional")
+    write_field(tmp_path / "d.exr", field)
+    fig = _run_json(capsys, ["export", str(tmp_path / "d.exr"), "--format", "rti", "--basis",
+                             "hsh2", "-o", str(tmp_path / "d.rti")])
+    assert fig["directions"].startswith("capture lights") and fig["reference_distance"] == 1.0
+    assert fig["errors"]["basis_vs_field"]["lights"] == 20
