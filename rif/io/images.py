@@ -16,6 +16,7 @@ import OpenEXR
 
 from rif.errors import InputError
 from rif.io.atomic import atomic_path
+from rif.io.png import encode_png
 
 IMAGE_SUFFIXES = (".exr", ".png")
 DISPLAYS = ("linear", "srgb")
@@ -49,10 +50,7 @@ def write_image(
         raise ValueError(f"{path}: the image holds NaN or Inf; refusing to write it")
     with atomic_path(path) as tmp:
         if suffix == ".png":
-            from PIL import Image  # imported only for PNGs (start-up time)
-
-            pixels = to_display(image, i_max, display)
-            Image.fromarray(pixels[..., 0] if c == 1 else pixels).save(tmp, format="PNG")
+            tmp.write_bytes(encode_png(to_display(image, i_max, display)))
         else:
             names = ("Y",) if c == 1 else ("R", "G", "B")
             channels = {n: np.ascontiguousarray(image[..., k], np.float32) for k, n in enumerate(names)}

@@ -179,7 +179,7 @@ def test_one_light_numpy_relight_imports_no_gl_gui_or_plot_module(tmp_path):
     path = _field(tmp_path, rng)
     mods = _imported(["relight", str(path), "--light", "0.1,0.2", "-o", str(tmp_path / "x.exr"),
                       "--backend", "numpy"])
-    assert "numpy" in mods and not set(mods) & set(HEAVY), mods
+    assert "numpy" in mods and not set(mods) & {*HEAVY, "PIL"}, mods  # PNGs: rif.io.png
 
 
 def test_export_of_a_directional_field_uses_the_capture_lights(tmp_path, capsys):
