@@ -86,15 +86,13 @@ def light_path(spec: str, grid) -> list:
 class _FieldSource:
     """One relighter for every light: a field through GL (or NumPy)."""
 
-    def __init__(self, args, lights):
-        from rif.io.fieldfile import read_field
-
+    def __init__(self, args, lights, field):
         from .relight import _depth_for, make_relighter
 
-        self.field = read_field(args.field)
-        self.i_max = self.field.i_max
-        self.depth, self.depth_figures = _depth_for(args, self.field, lights)
-        self.relighter, self.backend = make_relighter(self.field, args.backend, args.variant,
+        self.field = field
+        self.i_max = field.i_max
+        self.depth, self.depth_figures = _depth_for(args, field, lights)
+        self.relighter, self.backend = make_relighter(field, args.backend, args.variant,
                                                       args.precision, args.dtype)
         self.policy = args.policy
 
@@ -121,33 +119,21 @@ class _FittedSource:
         return self.file.fit.evaluate([light])
 
 
-def _lights(args) -> list:
-    from rif.io.lightfiles import read_lights
-
+def _lights(args, field, file_lights: list) -> list:
+    """Every light the options give: ``--light``/``--directional``, then the light file's
+    (read already), then ``--path``'s; ``field`` None for a fitted-basis input."""
     from ._common import lights_from
 
     args._lights_required = False  # the file or path may give them all
-    lights = lights_from(args)
-    if args.lights:
-        lights += read_lights(args.lights)
+    lights = lights_from(args) + file_lights
     if args.path:
-        lights += light_path(args.path, _grid_for_path(args))
+        if field is None and args.path.startswith("circle"):
+            raise InputError("--path circle needs a field's light grid; use --path orbit:N "
+                             "with a .ptm/.rti/relight input")
+        lights += light_path(args.path, None if field is None else field.grid)
     if not lights:
         raise InputError("give --light/--directional, --lights FILE or --path SPEC")
     return lights
-
-
-def _grid_for_path(args):
-    from rif.io.rtiformats import fitted_format
-
-    if fitted_format(args.field) is not None:
-        if args.path.startswith("circle"):
-            raise InputError("--path circle needs a field's light grid; use --path orbit:N "
-                             "with a .ptm/.rti/relight input")
-        return None
-    from rif.io.fieldfile import read_field
-
-    return read_field(args.field).grid
 
 
 def _output_names(args, count: int) -> list[str]:
@@ -216,11 +202,22 @@ def run_batch(args) -> int:
 
     from ._common import emit
 
-    lights = _lights(args)  # every light checked before anything is written
+    fitted = fitted_format(args.field) is not None
+    file_lights = []
+    if args.lights:  # a bad light file fails before a large field is read
+        from rif.io.lightfiles import read_lights
+
+        file_lights = read_lights(args.lights)
+    field = None
+    if not fitted:
+        from rif.io.fieldfile import read_field
+
+        field = read_field(args.field)
+    lights = _lights(args, field, file_lights)  # all checked before anything is written
     names = _output_names(args, len(lights))
     if args.animation and not args.animation.lower().endswith((".gif", ".mp4")):
         raise InputError(f"--animation must end in .gif or .mp4, not {args.animation!r}")
-    source = (_FittedSource if fitted_format(args.field) else _FieldSource)(args, lights)
+    source = _FittedSource(args, lights) if fitted else _FieldSource(args, lights, field)
     start = time.perf_counter()
     if not names:  # one image to -o
         from rif.io.images import write_image

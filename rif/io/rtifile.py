@@ -34,9 +34,8 @@ class FittedFile:
     i_max : exposure of greylevel 255 for ``fit``.
     format : ``"ptm"``, ``"rti"`` or ``"relight"``.
     path : the file or folder.
-    details : format facts (colorspace, planes, sizes, the gain used) for --json.
-    declared_error : greylevels the 8-bit code may add (plane rounding, and for relight's
-        JPEG planes the byte error measured when written), an upper bound over lights.
+    details : format facts (colorspace, planes, size; ``units`` ``"rif"`` when the file
+        records rif's gain, else ``"display"``).
     """
 
     fit: BaselineFit
@@ -44,7 +43,6 @@ class FittedFile:
     format: str
     path: Path
     details: dict = field(default_factory=dict)
-    declared_error: float | None = None
 
 
 def imported_fit(model: str, coefficients: np.ndarray, chroma: np.ndarray | None) -> BaselineFit:
