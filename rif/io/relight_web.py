@@ -46,7 +46,7 @@ from rif.recover.baselines import BaselineFit, to_local
 from rif.recover.octahedral import BilinearFit
 
 TYPES = ("ptm", "hsh", "bilinear")
-QUALITY = 100  # JPEG quality; planes are written 4:4:4 (no chroma subsampling)
+QUALITY = 100  # JPEG quality; planes are written 4:4:4 and in RGB (no YCbCr)
 RELIGHT_PTM_ORDER = [5, 3, 4, 0, 2, 1]  # relight term j is rif's a_{ORDER[j]}
 RIF_FROM_RELIGHT_PTM = np.argsort(RELIGHT_PTM_ORDER)
 DEFAULT_PLANES = 9
@@ -75,8 +75,10 @@ def _write_jpegs(tmp: Path, planes: np.ndarray, quality: int) -> np.ndarray:
     errors = np.zeros(p)
     for i in range(padded.shape[-1] // 3):
         path = tmp / f"plane_{i}.jpg"
+        # Stored as RGB (Adobe transform 0), no YCbCr, as relight's own encoder does: the
+        # three planes of a JPEG do not leak into each other through the colour transform.
         Image.fromarray(padded[..., 3 * i: 3 * i + 3]).save(path, "JPEG", quality=quality,
-                                                           subsampling=0)
+                                                           subsampling=0, keep_rgb=True)
         back = np.asarray(Image.open(path).convert("RGB"), np.int16)
         for k in range(3):
             if 3 * i + k < p:
