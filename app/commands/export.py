@@ -105,16 +105,18 @@ def _truth(field, lights):
 def covered_angle(field, centre) -> float:
     """Degrees off the camera axis within which a directional light stays inside the
     capture's grid as seen from the object centre (the directions the samples cover)."""
+    from rif.core.directional import directions_seen
+
     g = field.grid
-    (q0, q1), (r0, r1) = g.q_range, g.r_range
-    if field.light_kind == "directional":
-        half = min(q1, -q0, r1, -r0)  # the grid is over (u, v) = tan of the angle
-        return math.degrees(math.atan(max(half, 1e-6)))
-    half = min(q1 - centre[0], centre[0] - q0, r1 - centre[1], centre[1] - r0)
-    return math.degrees(math.atan(max(half, 1e-6) / centre[2]))
+    if field.light_kind == "directional":  # the grid is over (u, v) already
+        (ua, ub), (va, vb) = g.q_range, g.r_range
+    else:
+        (ua, ub), (va, vb) = directions_seen(g, centre)
+    return math.degrees(math.atan(max(min(ub, -ua, vb, -va), 1e-6)))
 
 
 def _truth_errors(field, basis, quantised, irradiance: float, angle: float) -> dict | None:
+    from rif.core.lights import needs_depth
     from rif.core.relight import relight
     from rif.recover.basis_error import image_error, random_directions
 
@@ -128,7 +130,7 @@ def _truth_errors(field, basis, quantised, irradiance: float, angle: float) -> d
                                 field.mask),
            "file": image_error([quantised.evaluate(x) for x in lights], truth, field.i_max,
                                field.mask)}
-    if field.depth is not None and field.light_kind == "point":
+    if field.depth is not None or not needs_depth(lights, field.light_kind):
         rif_images = [relight(field, [x], dtype=np.float64).image for x in lights]
         out["rif_relight"] = image_error(rif_images, truth, field.i_max, field.mask)
     return out

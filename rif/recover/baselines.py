@@ -55,6 +55,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rif.errors import InputError
+from rif.core.directional import coords_direction
 from rif.core.field import Field
 from rif.core.lights import DirectionalLight, Light, PointLight, intensity_for_channels
 from rif.core.relight import surface_points
@@ -409,8 +410,7 @@ def capture_directions(field: Field) -> np.ndarray:
     """Unit world directions towards the lights of a directional field's grid, ``(L, 3)``:
     ``w = (u, v, -1) / |(u, v, -1)|`` for the grid's ``(u, v)`` (paper Sec. 7)."""
     uv = field.grid.positions().reshape(-1, 3)
-    d = np.concatenate([uv[:, :2], -np.ones((len(uv), 1))], axis=1)
-    return d / np.linalg.norm(d, axis=1, keepdims=True)
+    return coords_direction(uv[:, 0], uv[:, 1])
 
 
 def _fit_directional(field: Field, model: str, centre, centre_depth) -> BaselineFit:

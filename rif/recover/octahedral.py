@@ -10,7 +10,7 @@ under a light is the bilinear interpolation of its four nodes around ``(x, y)``.
 ``resample_field`` fills the grid from a field: for a point-light field, the RIF's own
 directional relighting through the field's depth (``E(q*) t^2``, unit irradiance: the
 same irradiance-normalised value PTM/HSH fit); for a directional field, its grid over
-``(u, v) = (w_x / -w_z, w_y / -w_z)`` sampled bilinearly at each node's direction.
+``(u, v) = (w_x / -w_z, w_y / -w_z)`` interpolated at each node's direction (no depth).
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rif.core.field import Field
-from rif.core.lights import DirectionalLight, PointLight
+from rif.core.lights import DirectionalLight
 from rif.core.relight import relight, surface_points
 from rif.errors import InputError
 from rif.recover.baselines import LOCAL_FROM_WORLD, BaselineFit, object_centre
@@ -71,14 +71,6 @@ class BilinearFit(BaselineFit):
         return bilinear_basis(directions, self.resolution)
 
 
-def _directional_field_values(field: Field, world: np.ndarray) -> np.ndarray:
-    """A directional field at unit world directions ``(N, 3)``: ``(N, H, W, C)``."""
-    u, v = world[:, 0] / -world[:, 2], world[:, 1] / -world[:, 2]
-    # On-plane relighting of the (u, v) grid is exactly its bilinear interpolation.
-    return np.stack([relight(field, [PointLight((a, b, 0.0))], policy="clamp",
-                             dtype=np.float64).image for a, b in zip(u, v, strict=True)])
-
-
 def resample_field(field: Field, resolution: int, *, centre=None) -> BilinearFit:
     """The field resampled on the ``resolution x resolution`` octahedral grid.
 
@@ -89,20 +81,19 @@ def resample_field(field: Field, resolution: int, *, centre=None) -> BilinearFit
         raise InputError(f"octahedral grid resolution must be an integer >= 2, not {resolution}")
     world = node_directions(resolution) @ LOCAL_FROM_WORLD  # diagonal: its own inverse
     points = own = None
-    if field.light_kind == "directional":
-        values = _directional_field_values(field, world)
+    if field.light_kind == "directional":  # directional lights read its grid directly
         mode = "capture"
-        c_pt = object_centre(field, centre, 1.0) if centre is not None or field.depth is not None \
-            else np.array([0.0, 0.0, 1.0])
+        c_pt = object_centre(field, centre) if centre is not None or field.depth is not None \
+            else np.full(3, np.nan)
     else:
         if field.depth is None:
             raise InputError("the bilinear export of a point-light field needs depth (the "
                              "field's Z channel) to relight it from directions")
+        mode = "per-pixel"
         c_pt = object_centre(field, centre)
         a, own = surface_points(field)
         points = np.where(own[..., None], a, c_pt)
-        values = np.stack([relight(field, [DirectionalLight(tuple(d))], policy="clamp",
-                                   dtype=np.float64).image for d in world])
-        mode = "per-pixel"
+    values = np.stack([relight(field, [DirectionalLight(tuple(d))], policy="clamp",
+                               dtype=np.float64).image for d in world])
     coef = np.moveaxis(values, 0, -1).astype(np.float32)  # (H, W, C, R*R)
     return BilinearFit("bilinear", coef, None, mode, c_pt, points, own, resolution=resolution)
