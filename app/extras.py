@@ -2,14 +2,16 @@
 
 ``pip install rif`` gives the library and every headless command; the interactive
 viewer needs ``rif[viewer]`` (glfw, imgui-bundle), the PNG plots of ``rif demo``,
-``rif experiment`` and ``rif bench report`` need ``rif[bench]`` (matplotlib).
+``rif experiment`` and ``rif bench report`` need ``rif[bench]`` (matplotlib), and
+``rif relight --animation`` needs ``rif[video]`` (imageio, imageio-ffmpeg).
 """
 
 from __future__ import annotations
 
 import importlib.util
 
-EXTRAS = {"viewer": ("glfw", "imgui_bundle"), "bench": ("matplotlib",)}
+EXTRAS = {"viewer": ("glfw", "imgui_bundle"), "bench": ("matplotlib",),
+          "video": ("imageio", "imageio_ffmpeg")}
 
 
 class ExtraMissing(RuntimeError):  # noqa: N818 (reads as the condition it reports)

@@ -164,7 +164,7 @@ def _depth_for(args, field, lights) -> tuple[np.ndarray | LayeredDepth | None, d
 
 def run(args) -> int:
     if wants_batch_or_fitted(args):
-        return run_batch(args)
+        return run_batch(args, _depth_for, make_relighter)
     if not args.out:
         raise InputError("give -o OUT (one image) or --out-dir DIR with --lights/--path")
     lights = lights_from(args)

@@ -86,12 +86,10 @@ def light_path(spec: str, grid) -> list:
 class _FieldSource:
     """One relighter for every light: a field through GL (or NumPy)."""
 
-    def __init__(self, args, lights, field):
-        from .relight import _depth_for, make_relighter
-
+    def __init__(self, args, lights, field, depth_for, make_relighter):
         self.field = field
         self.i_max = field.i_max
-        self.depth, self.depth_figures = _depth_for(args, field, lights)
+        self.depth, self.depth_figures = depth_for(args, field, lights)
         self.relighter, self.backend = make_relighter(field, args.backend, args.variant,
                                                       args.precision, args.dtype)
         self.policy = args.policy
@@ -181,10 +179,7 @@ def write_animation(path: str | os.PathLike, frames: list[np.ndarray], fps: floa
     path = Path(path)
     if path.suffix.lower() not in (".gif", ".mp4"):
         raise InputError(f"--animation must end in .gif or .mp4, not {path.suffix!r}")
-    try:
-        import imageio.v3 as iio
-    except ImportError:
-        raise InputError("--animation needs imageio: pip install 'rif[video]'") from None
+    import imageio.v3 as iio
     stack = np.stack([f if f.shape[-1] == 3 else np.repeat(f, 3, axis=-1) for f in frames])
     if path.suffix.lower() == ".mp4":  # codecs want sizes in 16-pixel blocks: pad, don't resample
         _, h, w, _ = stack.shape
@@ -196,8 +191,12 @@ def write_animation(path: str | os.PathLike, frames: list[np.ndarray], fps: floa
             iio.imwrite(tmp, stack, extension=".mp4", fps=fps, macro_block_size=1)
 
 
-def run_batch(args) -> int:
-    """``rif relight`` with a light file or path, or from a fitted-basis file."""
+def run_batch(args, depth_for, make_relighter) -> int:
+    """``rif relight`` with a light file or path, or from a fitted-basis file.
+
+    ``depth_for(args, field, lights)`` and ``make_relighter(field, backend, variant,
+    precision, dtype)`` are ``rif relight``'s own (passed in: no import cycle).
+    """
     from rif.io.rtiformats import fitted_format
 
     from ._common import emit
@@ -215,9 +214,16 @@ def run_batch(args) -> int:
         field = read_field(args.field)
     lights = _lights(args, field, file_lights)  # all checked before anything is written
     names = _output_names(args, len(lights))
-    if args.animation and not args.animation.lower().endswith((".gif", ".mp4")):
-        raise InputError(f"--animation must end in .gif or .mp4, not {args.animation!r}")
-    source = _FittedSource(args, lights) if fitted else _FieldSource(args, lights, field)
+    if args.animation:
+        from app.extras import require
+
+        if not args.animation.lower().endswith((".gif", ".mp4")):
+            raise InputError(f"--animation must end in .gif or .mp4, not {args.animation!r}")
+        require("video", "rif relight --animation")  # before any image is rendered
+    if fitted:
+        source = _FittedSource(args, lights)
+    else:
+        source = _FieldSource(args, lights, field, depth_for, make_relighter)
     start = time.perf_counter()
     if not names:  # one image to -o
         from rif.io.images import write_image

@@ -132,14 +132,15 @@ def test_bad_light_line_fails_before_writing(tmp_path, capsys):
 def test_path_orbit_and_animation(tmp_path, capsys):
     rng = fresh_rng("path")
     path = _field(tmp_path, rng)
-    args = ["relight", str(path), "--path", "orbit:6,50", "--out-dir", str(tmp_path / "o"),
-            "--backend", "numpy"]
-    pytest.importorskip("imageio")
-    fig = _run_json(capsys, [*args, "--animation", str(tmp_path / "a.gif")])
+    args = ["relight", str(path), "--path", "orbit:6,50", "--backend", "numpy"]
+    fig = _run_json(capsys, [*args, "--out-dir", str(tmp_path / "o")])
     assert fig["images"] == 6 and len(list((tmp_path / "o").iterdir())) == 6
-    assert (tmp_path / "a.gif").stat().st_size > 0
     assert main(["relight", str(path), "--path", "orbit:0", "--out-dir",
                  str(tmp_path / "p")]) == 2
+    pytest.importorskip("imageio")  # the rif[video] extra
+    fig = _run_json(capsys, [*args, "--out-dir", str(tmp_path / "a"), "--animation",
+                             str(tmp_path / "a.gif")])
+    assert (tmp_path / "a.gif").stat().st_size > 0 and fig["animation"].endswith("a.gif")
 
 
 def test_relight_a_ptm_file_and_refuse_point_lights(scene_field, tmp_path, capsys):
