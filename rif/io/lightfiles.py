@@ -30,7 +30,6 @@ import numpy as np
 from rif.core.lights import DirectionalLight, Light, LightError, PointLight
 
 SUFFIXES = (".lp", ".csv", ".json")
-RTI_TO_WORLD = np.array([1.0, -1.0, -1.0])  # (x right, y up, z to camera) -> rif world
 
 
 class LightFileError(LightError):
@@ -57,28 +56,21 @@ def _make(kind: str, coords: list[float], intensity, where: str) -> Light:
 
 
 def read_lp(path: Path, intensity: float = 1.0) -> list[Light]:
-    """An RTI ``.lp`` file as directional lights (see the module notes)."""
-    lines = [ln for ln in path.read_text(errors="replace").splitlines() if ln.strip()]
-    if not lines:
-        raise LightFileError(f"{path}: empty .lp file")
+    """An RTI ``.lp`` file as directional lights (parsed by ``rif.capture.lightfile``,
+    the capture importer's reader; see the module notes)."""
+    from rif.capture.lightfile import parse_lp
+
     try:
-        count = int(lines[0].split()[0])
-    except (ValueError, IndexError):
-        raise LightFileError(f"{path}:1: the first line must be the light count, not "
-                             f"{lines[0][:40]!r}") from None
-    if len(lines) - 1 != count:
-        raise LightFileError(f"{path}: the header says {count} lights but {len(lines) - 1} "
-                             "lines follow")
+        text = path.read_bytes().decode("utf-8-sig")
+    except UnicodeDecodeError:
+        raise LightFileError(f"{path}: not a UTF-8 text file") from None
+    parsed = parse_lp(text, path)
     lights = []
-    for n, line in enumerate(lines[1:], start=2):
-        parts = line.split()
-        where = f"{path}:{n}"
-        if len(parts) < 4:
-            raise LightFileError(f"{where}: expected 'name x y z', got {line[:60]!r}")
-        v = np.array([_number(t, where) for t in parts[-3:]]) * RTI_TO_WORLD
+    for n, (name, v) in enumerate(zip(parsed.names, parsed.vectors, strict=True), start=1):
+        where = f"{path}: light {n} ({name})"
         norm = float(np.linalg.norm(v))
-        if not (np.isfinite(norm) and norm > 0):
-            raise LightFileError(f"{where}: the light vector must be finite and non-zero")
+        if not norm > 0:
+            raise LightFileError(f"{where}: the light vector must be non-zero")
         lights.append(_make("directional", list(v / norm), intensity, where))
     return lights
 

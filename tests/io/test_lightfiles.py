@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from rif.core.lights import DirectionalLight, PointLight
+from rif.errors import InputError
 from rif.io.lightfiles import LightFileError, read_lights
 from tests.helpers import fresh_rng
 
@@ -29,13 +30,13 @@ def test_lp_decimal_commas_and_counts(tmp_path):
     lights = read_lights(tmp_path / "a.lp")
     assert np.allclose(lights[0].direction, (0.6, 0, -0.8))
     (tmp_path / "b.lp").write_text("3\na.jpg 0 0 1\n")
-    with pytest.raises(LightFileError, match="says 3 lights but 1"):
+    with pytest.raises(InputError, match="says 3 lights but 1"):  # the capture reader's error
         read_lights(tmp_path / "b.lp")
 
 
 def test_lp_light_below_the_horizon_names_its_line(tmp_path):
     (tmp_path / "a.lp").write_text("2\na.jpg 0 0 1\nb.jpg 0 0 -1\n")
-    with pytest.raises(LightFileError, match=r"a\.lp:3:"):
+    with pytest.raises(LightFileError, match=r"a\.lp: light 2 \(b\.jpg\)"):
         read_lights(tmp_path / "a.lp")
 
 
