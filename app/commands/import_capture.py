@@ -103,6 +103,12 @@ def _write_map(path: str, values: np.ndarray) -> None:
 
 
 def run(args) -> int:
+    from rif.io.rtiformats import fitted_format
+
+    if fitted_format(args.capture) is not None:  # a .ptm, .rti or relight folder
+        from .import_fitted import import_fitted
+
+        return import_fitted(args)
     from rif.capture.importer import import_capture
     from rif.io.fieldfile import write_field
 

@@ -61,3 +61,24 @@ def with_coefficients(fit: BaselineFit, coefficients: np.ndarray,
 def flip_rows(a: np.ndarray) -> np.ndarray:
     """Rows bottom-to-top (the PTM file order) <-> top-to-bottom (rif's image order)."""
     return np.ascontiguousarray(a[::-1])
+
+
+def directional_field(file: FittedFile, grid, fov_deg: float = 40.0):
+    """The basis sampled as a directional field: sample ``[j, i]`` is the basis under a
+    unit-irradiance directional light towards ``(u, v) = (grid.q[i], grid.r[j])``
+    (``w = (u, v, -1) / |(u, v, -1)|``). The file records no camera: a default one
+    looking down ``+z`` with ``fov_deg`` of horizontal field of view, and no depth.
+    """
+    from rif.core.directional import coords_direction
+    from rif.core.field import Camera, Field
+    from rif.core.lights import DirectionalLight
+
+    h, w, _ = file.fit.shape
+    uu, vv = np.meshgrid(grid.q, grid.r)
+    dirs = coords_direction(uu, vv)
+    samples = np.stack([np.stack([file.fit.evaluate(DirectionalLight(tuple(d))) for d in row])
+                        for row in dirs]).astype(np.float32)
+    camera = Camera.looking_down_z(w, h, fov_deg, -1.0)
+    meta = {"source": str(file.path), "generator": "rif.io.rtifile.directional_field",
+            "basis": file.fit.model, "format": file.format}
+    return Field(samples, grid, camera, file.i_max, meta=meta, light_kind="directional")

@@ -195,3 +195,24 @@ def test_export_of_a_directional_field_uses_the_capture_lights(tmp_path, capsys)
                              "hsh2", "-o", str(tmp_path / "d.rti")])
     assert fig["directions"].startswith("capture lights") and fig["reference_distance"] == 1.0
     assert fig["errors"]["basis_vs_field"]["lights"] == 20
+
+
+def test_import_of_a_ptm_is_a_directional_field_of_its_basis(scene_field, tmp_path, capsys):
+    """`rif import FILE.ptm` samples the basis on a (u, v) grid: each sample is the basis
+    under the unit directional light of its node, and the sampling error is reported."""
+    from rif.core.directional import coords_direction
+    from rif.core.lights import DirectionalLight
+
+    ptm = tmp_path / "x.ptm"
+    assert main(["export", str(scene_field), "--format", "ptm", "-o", str(ptm)]) == 0
+    capsys.readouterr()
+    fig = _run_json(capsys, ["import", str(ptm), "-o", str(tmp_path / "f.exr"), "--spacing",
+                             "0.25"])
+    field = read_field(tmp_path / "f.exr")
+    assert field.light_kind == "directional" and (field.grid.nq, field.grid.nr) == (9, 9)
+    basis = read_fitted(ptm).fit
+    for j, i in ((0, 0), (4, 4), (2, 7)):
+        w = coords_direction(field.grid.q[i], field.grid.r[j])
+        assert np.allclose(field.samples[j, i], basis.evaluate(DirectionalLight(tuple(w))),
+                           atol=1e-6)
+    assert fig["sampling_error"]["lights"] == 20 and fig["sampling_error"]["max"] >= 0
