@@ -19,6 +19,7 @@ from rif.errors import InputError
 COMMANDS = {
     "demo": "synthesise, relight and check a scene end to end",
     "synth": "render a scene's field",
+    "compress": "compress a field with a certified added error",
     "truth": "render a scene exactly under lights",
     "relight": "relight a field (or a .ptm/.rti/relight file) under novel lights",
     "export": "write a field as .ptm, .rti or a relight folder",

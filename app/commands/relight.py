@@ -58,7 +58,8 @@ DIRECTIONAL_LAYER_NOTE = ("on a directional field the depth layers' Eq. (5) guar
 def register(subparsers) -> None:
     p = subparsers.add_parser("relight", help="relight a field (or a .ptm/.rti/relight file) under novel lights",
                               description=__doc__)
-    p.add_argument("field", help="field file (.exr), or a .ptm, .rti or relight folder")
+    p.add_argument("field", help="field file (.exr, or a compressed .rifz from rif compress), "
+                                 "or a .ptm, .rti or relight folder")
     add_lights(p)
     p.add_argument("-o", "--out", default=None,
                    help="output image (.exr linear float32 or .png); batch: --out-dir")
@@ -95,6 +96,11 @@ def make_relighter(field, backend: str | None, variant: str, precision: str, dty
     With no explicit backend, GL is tried and NumPy used (with a note) if no context
     can be made; an explicit ``--backend gl`` that cannot run is an error.
     """
+    if hasattr(field, "coded"):  # a compressed field (rif.store): NumPy from the coded form
+        if backend == "gl":
+            raise InputError("a compressed field is relit by the NumPy backend (no GL path for "
+                             "coded fields yet): use --backend numpy or decompress it")
+        return field.relighter(dtype=np.dtype(dtype)), "numpy"
     if backend in (None, "gl"):
         try:
             from rif.gl.context import GLUnavailable
@@ -110,6 +116,17 @@ def make_relighter(field, backend: str | None, variant: str, precision: str, dty
                     raise
                 print(f"rif relight: note: {exc}; using --backend numpy", file=sys.stderr)
     return NumpyRelighter(field, dtype=np.dtype(dtype)), "numpy"
+
+
+def load_field(path: str | Path):
+    """A field file: an OpenEXR field, or a compressed field (``rif compress``) kept coded."""
+    from rif.io.packfile import is_pack_file
+
+    if is_pack_file(path):
+        from rif.store.file import read_compressed
+
+        return read_compressed(path)
+    return read_field(path)
 
 
 def read_depth_map(path: str | Path, shape: tuple[int, int]) -> np.ndarray:
@@ -168,7 +185,7 @@ def run(args) -> int:
     if not args.out:
         raise InputError("give -o OUT (one image) or --out-dir DIR with --lights/--path")
     lights = lights_from(args)
-    field = read_field(args.field)
+    field = load_field(args.field)
     depth, depth_figures = _depth_for(args, field, lights)
     relighter, backend = make_relighter(field, args.backend, args.variant, args.precision,
                                         args.dtype)

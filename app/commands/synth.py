@@ -10,6 +10,9 @@ light), unit irradiance. Its ``(u, v)`` range is ``--uv-range`` or the direction
 scene's grid lights seen from the centroid of the seen surface; its spacing defaults to
 ``auto``, the 2D-safe bound on ``|d2E/du2|`` of the scene's materials (``rif bound
 --light-kind directional``); its I_max follows the presets' rule over its own samples.
+
+With ``--codec dct|lowrank`` the field is written compressed (``.rifz``) within
+``--max-added-error`` greylevels, as by ``rif compress``.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from rif.core.field import LightGrid
 from rif.io.fieldfile import PRECISIONS, write_field
 
 from ._common import add_json, emit, progress_enabled
+from .compress import add_codec_options, compress_and_write, describe
 
 
 def add_resolution(parser) -> None:
@@ -64,6 +68,7 @@ def register(subparsers) -> None:
     p.add_argument("--precision", choices=PRECISIONS, default="float", help="sample storage")
     p.add_argument("--backend", choices=("numpy", "gl"), default="numpy",
                    help="numpy (float64 truth) or gl (GLSL BRDFs, float32)")
+    add_codec_options(p, required=False)
     add_json(p)
     p.set_defaults(func=run)
 
@@ -149,15 +154,21 @@ def run(args) -> int:
         field = synthesize(scene, grid=grid, precision=args.precision, gbuf=gbuf,
                            progress=progress_enabled(args), light_kind=kind)
     seconds = time.perf_counter() - start
-    write_field(args.out, field, precision=args.precision)
+    compression = None
+    if args.codec is None:
+        write_field(args.out, field, precision=args.precision)
+    else:
+        compression = compress_and_write(field, args, args.out)
     figures = {"out": str(args.out), "scene": scene.name, "backend": args.backend,
                "grid": {"q0": grid.q0, "dq": grid.dq, "nq": grid.nq,
                         "r0": grid.r0, "dr": grid.dr, "nr": grid.nr},
                "samples": grid.count, "seconds": seconds,
                "samples_per_second": grid.count / seconds if seconds > 0 else None,
-               "precision": args.precision, **why, "light_kind": kind, "i_max": field.i_max}
+               "precision": args.precision, **why, "light_kind": kind, "i_max": field.i_max,
+               "compression": compression}
     axes = ("du", "dv") if kind == "directional" else ("dq", "dr")
     emit(args, figures, f"wrote {args.out}: {scene.name}, {grid.nq}x{grid.nr} {kind} lights "
                         f"({axes[0]} {grid.dq:.4g}, {axes[1]} {grid.dr:.4g}), {scene.camera.width}x"
-                        f"{scene.camera.height}, {seconds:.1f} s")
+                        f"{scene.camera.height}, {seconds:.1f} s"
+                        + (f"\n{describe(compression)}" if compression else ""))
     return 0

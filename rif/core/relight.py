@@ -73,7 +73,7 @@ def sample_weights(field: Field, lights: Sequence[Light], policy: str = "clamp")
     Returns ``(weights, all_inside)``: float64 ``(nr, nq, C)`` so that the relit image
     is ``sum_{j,i} weights[j, i] * samples[j, i]``, and whether every light was inside.
     """
-    nr, nq, _, _, c = field.samples.shape
+    nr, nq, c = field.grid.nr, field.grid.nq, field.shape[-1]
     weights = np.zeros((nr, nq, c))
     all_inside = True
     for light in lights:
@@ -191,30 +191,44 @@ def clamped_gain(grid: LightGrid, points: np.ndarray, light: Light, qr: np.ndarr
     return np.divide(aq2, al2, out=np.zeros_like(aq2), where=al2 > 0)
 
 
-def gather_bilinear(field: Field, qr: np.ndarray, policy: str, dtype: np.dtype):
+def cell_coordinates(grid: LightGrid, qr: np.ndarray):
+    """Per-pixel cells of per-pixel qr points ``(H, W, 2)``.
+
+    Returns ``(i0, j0, wq, wr, inside)``: int64 ``(H, W)`` first sample of each cell
+    (clamped to the grid), float64 ``(H, W)`` weights along q and r, and bool
+    ``(H, W)`` whether the point lies inside the grid.
+    """
+    fi, fj = (_snap(x) for x in grid.index(qr[..., 0], qr[..., 1]))
+    inside = (fi >= 0) & (fi <= grid.nq - 1) & (fj >= 0) & (fj <= grid.nr - 1)
+    fi = np.clip(np.nan_to_num(fi), 0.0, grid.nq - 1.0)
+    fj = np.clip(np.nan_to_num(fj), 0.0, grid.nr - 1.0)
+    i0 = np.minimum(fi.astype(np.int64), grid.nq - 2)
+    j0 = np.minimum(fj.astype(np.int64), grid.nr - 2)
+    return i0, j0, fi - i0, fj - j0, inside
+
+
+def gather_bilinear(field: Field, qr: np.ndarray, policy: str, dtype: np.dtype, reader=None):
     """Per-pixel bilinear interpolation of the field at per-pixel qr points.
 
     Returns ``(values (H, W, C) of dtype, inside (H, W) bool)``; under ``clamp``
     the query is clamped to the grid, under ``zero`` outside pixels read 0.
+    ``reader`` (for example a compressed form, ``rif.store``) answers
+    ``reader.gather(i0, j0, wq, wr, dtype)`` instead of ``field.samples``.
     """
-    g = field.grid
-    fi, fj = (_snap(x) for x in g.index(qr[..., 0], qr[..., 1]))
-    inside = (fi >= 0) & (fi <= g.nq - 1) & (fj >= 0) & (fj <= g.nr - 1)
-    fi = np.clip(np.nan_to_num(fi), 0.0, g.nq - 1.0)
-    fj = np.clip(np.nan_to_num(fj), 0.0, g.nr - 1.0)
-    i0 = np.minimum(fi.astype(np.int64), g.nq - 2)
-    j0 = np.minimum(fj.astype(np.int64), g.nr - 2)
-    wq = (fi - i0).astype(dtype)[..., None]
-    wr = (fj - j0).astype(dtype)[..., None]
-    yy, xx = np.indices(fi.shape)
-    s = field.samples
+    i0, j0, fq, fr, inside = cell_coordinates(field.grid, qr)
+    if reader is not None:
+        values = reader.gather(i0, j0, fq, fr, dtype)
+    else:
+        wq, wr = fq.astype(dtype)[..., None], fr.astype(dtype)[..., None]
+        yy, xx = np.indices(i0.shape)
+        s = field.samples
 
-    def at(dj, di):
-        return s[j0 + dj, i0 + di, yy, xx].astype(dtype, copy=False)
+        def at(dj, di):
+            return s[j0 + dj, i0 + di, yy, xx].astype(dtype, copy=False)
 
-    top = at(0, 0) * (1 - wq) + at(0, 1) * wq
-    bottom = at(1, 0) * (1 - wq) + at(1, 1) * wq
-    values = top * (1 - wr) + bottom * wr
+        top = at(0, 0) * (1 - wq) + at(0, 1) * wq
+        bottom = at(1, 0) * (1 - wq) + at(1, 1) * wq
+        values = top * (1 - wr) + bottom * wr
     if policy == "zero":
         values[~inside] = 0
     return values, inside
@@ -252,9 +266,12 @@ def relight(
     return _relight(field, lights, policy, dtype, lambda: surface_points(field, depth))
 
 
-def _relight(field: Field, lights: Sequence[Light], policy: str, dtype, surface) -> Relit:
+def _relight(field: Field, lights: Sequence[Light], policy: str, dtype, surface, reader=None) -> Relit:
     """:func:`relight` with the surface points supplied by ``surface()`` (called only
-    when some light needs depth, so a relighter can compute them once)."""
+    when some light needs depth, so a relighter can compute them once) and the
+    samples read through ``reader`` when given (``weighted_sum(weights, out)`` and
+    ``gather(i0, j0, wq, wr, dtype)``, e.g. a compressed form) instead of
+    ``field.samples``."""
     dtype = np.dtype(dtype)
     if dtype not in (np.float32, np.float64):
         raise ValueError(f"relight dtype must be float32 or float64, not {dtype}")
@@ -268,7 +285,10 @@ def _relight(field: Field, lights: Sequence[Light], policy: str, dtype, surface)
 
     weights, all_inside = sample_weights(field, on_plane, policy)
     coverage &= all_inside or policy == "clamp"
-    weighted_sum(field.samples, weights, image)
+    if reader is None:
+        weighted_sum(field.samples, weights, image)
+    else:
+        reader.weighted_sum(weights, image)
 
     if off_plane:
         points, valid = surface()
@@ -276,7 +296,7 @@ def _relight(field: Field, lights: Sequence[Light], policy: str, dtype, surface)
         directional = field.light_kind == "directional"
         for light in off_plane:
             qr, factor, lit = (point_query if directional else plane_query)(points, light)
-            values, inside = gather_bilinear(field, qr, policy, dtype)
+            values, inside = gather_bilinear(field, qr, policy, dtype, reader)
             # Outside the grid the query's own gain means nothing (and may be inf), except
             # on a directional field, whose edge sample has unit irradiance too.
             outside_gain = (factor if directional else clamped_gain(field.grid, points, light, qr)
@@ -294,19 +314,21 @@ class NumpyRelighter:
 
     ``NumpyRelighter(field, dtype=...).relight(lights, policy=...) -> Relit``;
     ``rif.gl.relighter.GLRelighter`` takes the same ``relight`` arguments, so a test
-    can swap one for the other.
+    can swap one for the other. ``reader`` reads the samples from another form than
+    ``field.samples`` (see :func:`_relight`; ``rif.store`` relights compressed fields so).
     """
 
-    def __init__(self, field: Field, *, dtype: type = np.float32) -> None:
+    def __init__(self, field: Field, *, dtype: type = np.float32, reader=None) -> None:
         self.field = field
         self.dtype = np.dtype(dtype)
+        self.reader = reader
         self._surface_depth = None  # the depth map the cached surface points came from
         self._surface = None
 
     def relight(
         self, lights: Sequence[Light], *, policy: str = "clamp", depth: np.ndarray | None = None
     ) -> Relit:
-        return _relight(self.field, lights, policy, self.dtype, lambda: self._points(depth))
+        return _relight(self.field, lights, policy, self.dtype, lambda: self._points(depth), self.reader)
 
     def _points(self, depth: np.ndarray | None):
         # Surface points depend only on the depth map: computed once per map, not per frame.
