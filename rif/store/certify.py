@@ -37,7 +37,7 @@ class Certificate:
 
     max_added_error: float  # the request
     measured_max: float
-    measured_p99: float  # upper edge of its histogram bin (bins of max_added_error / 4096)
+    measured_p99: float  # nearest-rank p99, as the upper edge of its bin (of max_added_error / 4096)
     measured_mean: float
     samples: int  # how many samples were measured (all of them)
     attempts: int  # codings until the maximum held

@@ -27,6 +27,7 @@ from rif.store.entropy import pack_ints, unpack_ints
 NAME = "lowrank"
 DEFAULT_TILE = 8
 SCALES = 2.0 ** (np.arange(-8, 13) / 4)  # s ladder: 1/4 .. 8
+SAFE_SCALE = 4  # SCALES[4] = 1/2
 
 
 def _tiles(h: int, w: int, c: int, tile: int, rows: np.ndarray):
@@ -69,10 +70,20 @@ def _code_tile(x: np.ndarray, target: float):
         k = 0
     while True:
         a, v = a_full[:, :k], vt[:k]
-        for scale in SCALES[::-1]:
-            qa, qv, da, dv = _quantised(a, v, scale, target)
-            if _max_error(qa * da, qv * dv, x) <= target:
-                return k, qa, qv, da, dv
+
+        def passes(n: int, a=a, v=v) -> bool:
+            qa, qv, da, dv = _quantised(a, v, SCALES[n], target)
+            return _max_error(qa * da, qv * dv, x) <= target
+
+        lo = SAFE_SCALE  # passes to first order (see the module docstring); checked
+        while lo >= 0 and not passes(lo):
+            lo -= 1
+        if lo >= 0:
+            hi = len(SCALES)  # bisection for the largest passing scale
+            while hi - lo > 1:
+                mid = (lo + hi) // 2
+                lo, hi = (mid, hi) if passes(mid) else (lo, mid)
+            return (k, *_quantised(a, v, SCALES[lo], target))
         if k == len(s):
             raise ArithmeticError("low-rank coding cannot meet the target at full rank; this is a bug")
         k += 1
