@@ -216,4 +216,11 @@ def _register_report(benches: argparse._SubParsersAction) -> None:
     add_parser(benches)
 
 
-BENCHES = {"gpu": _register_gpu, "viewer": _register_viewer, "report": _register_report}
+def _register_compress(benches: argparse._SubParsersAction) -> None:
+    from app.commands.bench_compress import add_parser  # rif bench compress (app.bench.compress)
+
+    add_parser(benches)
+
+
+BENCHES = {"gpu": _register_gpu, "viewer": _register_viewer, "report": _register_report,
+           "compress": _register_compress}

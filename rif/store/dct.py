@@ -6,8 +6,8 @@ sample, padding is never measured or used) and each block of each row is coded
 on its own:
 
 1. orthonormal 2D DCT-II of the block (``scipy.fft.dctn``);
-2. **adaptive quantisation per block**: a uniform step ``delta = base * 2**(e/4)``,
-   with ``e`` the largest of a quarter-octave ladder (found by bisection) whose
+2. **adaptive quantisation per block**: a uniform step ``delta = base * 2**(e/8)``,
+   with ``e`` the largest of an eighth-octave ladder (found by bisection) whose
    decoded block stays within the target error on every one of its samples. At
    ``e = 0`` (``base = target / sqrt(br*bq)``) the error is at most ``target / 2``
    whatever the data (``|err(x)| <= ||coefficient error||_2 <= delta sqrt(N) / 2``),
@@ -38,7 +38,7 @@ from rif.store.entropy import pack_array, pack_ints, unpack_array, unpack_ints
 NAME = "dct"
 DEFAULT_BLOCK = 16
 ZERO_BLOCK = 255  # step exponent of a block that is not coded (all samples within target of 0)
-STEP_LADDER = 64  # exponents 0..63: steps base .. base * 2**15.75
+STEP_LADDER = 128  # exponents 0..127: steps base .. base * 2**15.875
 CHUNK_VALUES = 1 << 22  # rows x block samples coded at once (bounds the memory of a pass)
 
 
@@ -99,10 +99,10 @@ def _code_block(values: np.ndarray, valid_r: int, valid_q: int, target: float, b
     hi = np.full(n, STEP_LADDER)  # fails, or past the ladder
     while np.any(hi - lo > 1):
         mid = (lo + hi) // 2
-        steps = base * 2.0 ** (mid / 4)
+        steps = base * 2.0 ** (mid / 8)
         ok = _block_error(_quantise(coeffs, steps), steps, values, valid_r, valid_q) <= target
         lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
-    steps = base * 2.0 ** (lo / 4)
+    steps = base * 2.0 ** (lo / 8)
     quantised = _quantise(coeffs, steps)
     if np.any(_block_error(quantised, steps, values, valid_r, valid_q) > target):
         raise ArithmeticError("DCT step search lost its passing step; this is a bug")
@@ -170,7 +170,7 @@ def encode(samples: np.ndarray, target: float, *, block: int = DEFAULT_BLOCK) ->
         coefficients.append(q_block[:, :k].T.reshape(-1))  # coefficient-major
         kept.append(k)
     params = {"block": [br, bq], "requested_block": int(block), "base_step": base,
-              "steps": "base_step * 2**(e/4)", "order": "zigzag, coefficient-major",
+              "steps": "base_step * 2**(e/8)", "order": "zigzag, coefficient-major",
               "kept": kept, "rows": len(rows), "shape": list(samples.shape)}
     streams = {"rows": pack_rows(rows, flat.shape[-1]),
                "exponents": pack_array(np.concatenate(exponents).astype(np.uint8))}
@@ -202,7 +202,7 @@ class DctReader:
             n, k = int(np.count_nonzero(coded_rows)), int(p["kept"][b])
             q = ints[at:at + n * k].reshape(k, n).T
             at += n * k
-            steps = p["base_step"] * 2.0 ** (e[coded_rows].astype(np.float64) / 4)
+            steps = p["base_step"] * 2.0 ** (e[coded_rows].astype(np.float64) / 8)
             kr, kq = np.divmod(order[:k], self.bq)
             self.blocks.append((jr, ir, rows[coded_rows], kr, kq,
                                 (q * steps[:, None]).astype(np.float32)))
@@ -236,22 +236,32 @@ class DctReader:
 
     def gather(self, i0: np.ndarray, j0: np.ndarray, wq: np.ndarray, wr: np.ndarray,
                dtype: np.dtype) -> np.ndarray:
-        """Per pixel ``(H, W)`` the bilinear blend of its cell's samples, ``(H, W, C)``."""
+        """Per pixel ``(H, W)`` the bilinear blend of its cell's samples, ``(H, W, C)``.
+
+        Each block evaluates only the rows with a cell corner inside it."""
         _, _, h, w, c = self.shape
         values = np.zeros(h * w * c, dtype)
         corners = list(cell_corners(i0, j0, wq, wr))
         for block in self.blocks:
             (bj0, bj1), (bi0, bi1), rows, _, _, coeffs = block
+            if not len(rows):
+                continue
             pixels = rows // c
-            blended = np.zeros(coeffs.shape)
+            hits = []
             for j, i, weight in corners:
                 j, i, weight = j[pixels], i[pixels], weight[pixels]
-                sel = np.flatnonzero((j >= bj0) & (j < bj1) & (i >= bi0) & (i < bi1) & (weight != 0))
-                if sel.size:
-                    blended[sel] += weight[sel, None] * self._basis(block, j[sel], i[sel])
-            used = np.flatnonzero(np.any(blended != 0, axis=1))
-            values[rows[used]] += np.einsum("nk,nk->n", coeffs[used].astype(dtype),
-                                            blended[used].astype(dtype))
+                inside = (j >= bj0) & (j < bj1) & (i >= bi0) & (i < bi1) & (weight != 0)
+                hits.append((j, i, weight, inside))
+            used = np.flatnonzero(np.logical_or.reduce([hit[3] for hit in hits]))
+            if not used.size:
+                continue
+            blended = np.zeros((used.size, coeffs.shape[1]))
+            for j, i, weight, inside in hits:
+                sel = np.flatnonzero(inside[used])
+                at = used[sel]
+                blended[sel] += weight[at, None] * self._basis(block, j[at], i[at])
+            values[rows[used]] += np.einsum("nk,nk->n", coeffs[used].astype(dtype, copy=False),
+                                            blended.astype(dtype, copy=False))
         return values.reshape(h, w, c)
 
     def decode(self) -> np.ndarray:
