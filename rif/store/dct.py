@@ -238,30 +238,33 @@ class DctReader:
                dtype: np.dtype) -> np.ndarray:
         """Per pixel ``(H, W)`` the bilinear blend of its cell's samples, ``(H, W, C)``.
 
-        Each block evaluates only the rows with a cell corner inside it."""
+        A cell inside one block is one dot product per row with the separable blend
+        ``((1-wr) phi_r[v] + wr phi_r[v+1]) x ((1-wq) phi_q[u] + wq phi_q[u+1])``; a cell
+        across a block edge adds each block's corners on their own."""
         _, _, h, w, c = self.shape
         values = np.zeros(h * w * c, dtype)
-        corners = list(cell_corners(i0, j0, wq, wr))
+        flat = [a.reshape(-1) for a in (i0, j0, wq, wr)]
         for block in self.blocks:
-            (bj0, bj1), (bi0, bi1), rows, _, _, coeffs = block
+            (bj0, bj1), (bi0, bi1), rows, kr, kq, coeffs = block
             if not len(rows):
                 continue
-            pixels = rows // c
-            hits = []
-            for j, i, weight in corners:
-                j, i, weight = j[pixels], i[pixels], weight[pixels]
-                inside = (j >= bj0) & (j < bj1) & (i >= bi0) & (i < bi1) & (weight != 0)
-                hits.append((j, i, weight, inside))
-            used = np.flatnonzero(np.logical_or.reduce([hit[3] for hit in hits]))
-            if not used.size:
-                continue
-            blended = np.zeros((used.size, coeffs.shape[1]))
-            for j, i, weight, inside in hits:
-                sel = np.flatnonzero(inside[used])
-                at = used[sel]
-                blended[sel] += weight[at, None] * self._basis(block, j[at], i[at])
-            values[rows[used]] += np.einsum("nk,nk->n", coeffs[used].astype(dtype, copy=False),
-                                            blended.astype(dtype, copy=False))
+            i, j, a, b = (x[rows // c] for x in flat)
+            within = (j >= bj0) & (j + 1 < bj1) & (i >= bi0) & (i + 1 < bi1)
+            inner = np.flatnonzero(within)
+            if inner.size:
+                v, u, fa, fb = j[inner] - bj0, i[inner] - bi0, a[inner, None], b[inner, None]
+                blend_r = (1 - fb) * self.phi_r[v] + fb * self.phi_r[v + 1]
+                blend_q = (1 - fa) * self.phi_q[u] + fa * self.phi_q[u + 1]
+                basis = (blend_r[:, kr] * blend_q[:, kq]).astype(dtype, copy=False)
+                values[rows[inner]] += np.einsum("nk,nk->n", coeffs[inner].astype(dtype, copy=False), basis)
+            edge = np.flatnonzero((j + 1 >= bj0) & (j < bj1) & (i + 1 >= bi0) & (i < bi1) & ~within)
+            if edge.size:
+                blended = np.zeros((edge.size, coeffs.shape[1]))
+                for cj, ci, weight in cell_corners(i[edge], j[edge], a[edge], b[edge]):
+                    sel = np.flatnonzero((cj >= bj0) & (cj < bj1) & (ci >= bi0) & (ci < bi1) & (weight != 0))
+                    blended[sel] += weight[sel, None] * self._basis(block, cj[sel], ci[sel])
+                values[rows[edge]] += np.einsum("nk,nk->n", coeffs[edge].astype(dtype, copy=False),
+                                                blended.astype(dtype, copy=False))
         return values.reshape(h, w, c)
 
     def decode(self) -> np.ndarray:
