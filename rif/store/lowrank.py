@@ -178,5 +178,5 @@ class LowRankReader:
         samples = np.zeros(self.shape, np.float32)
         flat = as_rows(samples)
         for rows, a, v in self.tiles:
-            flat[:, :, rows] = (a.astype(np.float64) @ v.reshape(len(v), -1)).T.reshape(nr, nq, -1)
+            flat[:, :, rows] = (a.astype(np.float64) @ v.reshape(len(v), nr * nq)).T.reshape(nr, nq, -1)
         return samples

@@ -120,6 +120,19 @@ def test_gather_matches_decoded_cells(module, reader_class, options):
     assert np.abs(expected).max() > 0
 
 
+def test_lowrank_rank_zero_tile():
+    rng = fresh_rng("lowrank-rank-zero")
+    field = smooth_field(rng, c=1)
+    samples = field.samples.copy()
+    samples[:, :, :2, :2] = 1e-4 + 1e-3 * samples[:, :, 2:4, 2:4]  # active, within target/2 of 0
+    coded = lowrank.encode(samples, 0.01, tile=2)
+    assert {key: k for key, k, *_ in coded.params["tiles"]}[0] == 0  # tile 0 is rank 0
+    reader = lowrank.LowRankReader(coded)
+    decoded = reader.decode()
+    assert np.abs(decoded.astype(np.float64) - samples).max() <= 0.01 + FLOAT32_SUM
+    assert np.all(decoded[:, :, :2, :2] == 0)
+
+
 def test_dct_zero_blocks_and_escape_values():
     rng = fresh_rng("dct-extremes")
     field = smooth_field(rng, c=1)
