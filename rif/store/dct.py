@@ -13,10 +13,10 @@ on its own:
    whatever the data (``|err(x)| <= ||coefficient error||_2 <= delta sqrt(N) / 2``),
    so a passing step always exists. A block whose samples are all within the
    target of zero is not coded (``e = ZERO_BLOCK``);
-3. **coefficient ordering**: coefficients in zigzag order, stored coefficient-major
-   (coefficient ``k`` of every row of a block together, trailing all-zero
-   coefficients of the block dropped), so zstd sees long runs of similar values
-   (measured 2.7x smaller than storing each row's coefficients together);
+3. **coefficient ordering**: coefficients in zigzag order, each coded row's up to its
+   last nonzero one, with the lengths in a stream of their own (on glossy-blob 12%
+   smaller than storing coefficient ``k`` of every row together, and 8% smaller
+   than rows cut at the block's longest);
 4. entropy coding of the integers with zstd (:mod:`rif.store.entropy`).
 
 A light decodes only its cell: the value at sample ``(v, u)`` of a block is
@@ -152,28 +152,26 @@ def encode(samples: np.ndarray, target: float, *, block: int = DEFAULT_BLOCK) ->
     flat = as_rows(samples)
     base = target / math.sqrt(br * bq)
     order = zigzag(br, bq)
-    exponents, coefficients, kept = [], [], []
+    exponents, coefficients, lengths = [], [], []
     chunk = max(1, CHUNK_VALUES // (br * bq))
     for _, (j0, j1), (i0, i1) in _blocks(nr, nq, br, bq):
-        e_block, q_block = [], []
         for a in range(0, len(rows), chunk):
             part = flat[j0:j1, i0:i1, rows[a:a + chunk]].astype(np.float64).transpose(2, 0, 1)
             part = np.pad(part, ((0, 0), (0, br - (j1 - j0)), (0, bq - (i1 - i0))), mode="edge")
             e, q = _code_block(part, j1 - j0, i1 - i0, target, base)
-            e_block.append(e)
-            q_block.append(q.reshape(len(q), -1)[:, order][e != ZERO_BLOCK])
-        e_block = np.concatenate(e_block) if e_block else np.zeros(0, np.uint8)
-        q_block = np.concatenate(q_block) if q_block else np.zeros((0, br * bq))
-        nonzero = np.flatnonzero(np.any(q_block != 0, axis=0))
-        k = int(nonzero[-1]) + 1 if nonzero.size else 0
-        exponents.append(e_block)
-        coefficients.append(q_block[:, :k].T.reshape(-1))  # coefficient-major
-        kept.append(k)
+            q = q.reshape(len(q), -1)[:, order][e != ZERO_BLOCK]
+            last = np.where(q != 0, np.arange(1, br * bq + 1), 0).max(axis=1, initial=0)
+            exponents.append(e)
+            lengths.append(last.astype(np.uint16))
+            coefficients.append(q[np.arange(br * bq) < last[:, None]])  # row by row
     params = {"block": [br, bq], "requested_block": int(block), "base_step": base,
-              "steps": "base_step * 2**(e/8)", "order": "zigzag, coefficient-major",
-              "kept": kept, "rows": len(rows), "shape": list(samples.shape)}
+              "steps": "base_step * 2**(e/8)",
+              "order": "zigzag; per coded row its coefficients up to the last nonzero",
+              "rows": len(rows), "shape": list(samples.shape)}
     streams = {"rows": pack_rows(rows, flat.shape[-1]),
-               "exponents": pack_array(np.concatenate(exponents).astype(np.uint8))}
+               "exponents": pack_array(np.concatenate(exponents).astype(np.uint8) if exponents
+                                       else np.zeros(0, np.uint8)),
+               "lengths": pack_array(np.concatenate(lengths) if lengths else np.zeros(0, np.uint16))}
     for name, data in pack_ints(np.concatenate(coefficients) if coefficients else np.zeros(0)).items():
         streams[f"coefficients.{name}"] = data
     return Coded(NAME, params, streams)
@@ -193,21 +191,26 @@ class DctReader:
         nblocks = math.ceil(nr / self.br) * math.ceil(nq / self.bq)
         exponents = unpack_array(coded.streams["exponents"], np.uint8, (nblocks * len(rows),))
         ints = unpack_ints({k: coded.streams[f"coefficients.{k}"] for k in ("small", "escape")})
+        coded_count = int(np.count_nonzero(exponents != ZERO_BLOCK))
+        lengths = unpack_array(coded.streams["lengths"], np.uint16, (coded_count,)).astype(np.int64)
+        if lengths.sum() != ints.size or np.any(lengths > self.br * self.bq):
+            raise ValueError(f"corrupt DCT payload: {ints.size} coefficients, the rows use {lengths.sum()}")
         self.phi_r, self.phi_q = dct_basis(self.br), dct_basis(self.bq)
-        self.blocks = []  # (j-range, i-range, rows, kr, kq, coefficients float32 (n, k))
-        at = 0
+        self.blocks = []  # (j-range, i-range, rows, kr, kq, coefficients float32 (n, kept))
+        at_row, at = 0, 0
         for b, jr, ir in _blocks(nr, nq, self.br, self.bq):
             e = exponents[b * len(rows):(b + 1) * len(rows)]
             coded_rows = e != ZERO_BLOCK
-            n, k = int(np.count_nonzero(coded_rows)), int(p["kept"][b])
-            q = ints[at:at + n * k].reshape(k, n).T
-            at += n * k
+            n = int(np.count_nonzero(coded_rows))
+            length = lengths[at_row:at_row + n]
+            k = int(length.max(initial=0))
+            q = np.zeros((n, k))
+            q[np.arange(k) < length[:, None]] = ints[at:at + int(length.sum())]
+            at_row, at = at_row + n, at + int(length.sum())
             steps = p["base_step"] * 2.0 ** (e[coded_rows].astype(np.float64) / 8)
             kr, kq = np.divmod(order[:k], self.bq)
             self.blocks.append((jr, ir, rows[coded_rows], kr, kq,
                                 (q * steps[:, None]).astype(np.float32)))
-        if at != ints.size:
-            raise ValueError(f"corrupt DCT payload: {ints.size} coefficients, the blocks use {at}")
         self.nbytes = sum(blk[5].nbytes + blk[2].nbytes for blk in self.blocks)
 
     def _basis(self, block, j: np.ndarray, i: np.ndarray) -> np.ndarray:
