@@ -12,11 +12,13 @@ on its own:
    ``e = 0`` (``base = target / sqrt(br*bq)``) the error is at most ``target / 2``
    whatever the data (``|err(x)| <= ||coefficient error||_2 <= delta sqrt(N) / 2``),
    so a passing step always exists. A block whose samples are all within the
-   target of zero is not coded (``e = ZERO_BLOCK``);
+   target of zero is not coded (``e = ZERO_BLOCK``). Then the error budget left
+   over is spent: highest frequency first, each +-1 coefficient is dropped where the
+   block still holds the target (about 5% fewer bytes on glossy-blob);
 3. **coefficient ordering**: coefficients in zigzag order, each coded row's up to its
    last nonzero one, with the lengths in a stream of their own (on glossy-blob 12%
-   smaller than storing coefficient ``k`` of every row together, and 8% smaller
-   than rows cut at the block's longest);
+   smaller than storing coefficient ``k`` of every row together; 4% of it from
+   cutting each row at its own last nonzero rather than at the block's longest);
 4. entropy coding of the integers with zstd (:mod:`rif.store.entropy`).
 
 A light decodes only its cell: the value at sample ``(v, u)`` of a block is

@@ -3,7 +3,8 @@
 Quantised transform coefficients are mostly small: they are stored as one ``int8``
 stream (values in ``[-127, 127]``) plus an ``int32`` escape stream for the few
 larger ones (their ``int8`` slot holds ``-128``), each compressed by zstd. Measured
-on the glossy-blob DCT coefficients this is 11% smaller than an ``int16`` stream.
+on the glossy-blob DCT coefficients this is 15% smaller than one ``int16`` stream;
+level 22 is 7% smaller than level 19.
 """
 
 from __future__ import annotations
