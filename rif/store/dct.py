@@ -22,8 +22,8 @@ on its own:
 4. entropy coding of the integers with zstd (:mod:`rif.store.entropy`).
 
 A light decodes only its cell: the value at sample ``(v, u)`` of a block is
-``sum_k D[k] phi_r[v, kr_k] phi_q[u, kq_k]`` over the block's coded coefficients,
-so a bilinear blend of the cell's samples is one dot product per row with the
+``sum_k D[k] phi_r[v, kr_k] phi_q[u, kq_k]`` over the block's nonzero coefficients,
+so a bilinear blend of the cell's samples is one sparse dot product per row with the
 blended basis vector (:class:`DctReader`).
 """
 
@@ -33,6 +33,7 @@ import math
 
 import numpy as np
 from scipy.fft import dctn, idctn
+from scipy.sparse import csr_matrix
 
 from rif.store.codec import Coded, active_rows, as_rows, cell_corners, pack_rows, unpack_rows
 from rif.store.entropy import pack_array, pack_ints, unpack_array, unpack_ints
@@ -180,8 +181,10 @@ def encode(samples: np.ndarray, target: float, *, block: int = DEFAULT_BLOCK) ->
 
 
 class DctReader:
-    """The DCT-coded samples in memory: per block, the dequantised coefficients of its
-    coded rows, float32 ``(rows, kept)``; never the samples."""
+    """The DCT-coded samples in memory: per block its coded rows and their dequantised
+    nonzero coefficients as a CSR matrix (rows x ``br*bq``, column ``kr*bq + kq``),
+    float32; never the samples. A light's work is proportional to the nonzero
+    coefficients of the rows it reads."""
 
     def __init__(self, coded: Coded) -> None:
         p = coded.params
@@ -198,59 +201,63 @@ class DctReader:
         if lengths.sum() != ints.size or np.any(lengths > self.br * self.bq):
             raise ValueError(f"corrupt DCT payload: {ints.size} coefficients, the rows use {lengths.sum()}")
         self.phi_r, self.phi_q = dct_basis(self.br), dct_basis(self.bq)
-        self.blocks = []  # (j-range, i-range, rows, kr, kq, coefficients float32 (n, kept))
+        self.blocks = []  # (j-range, i-range, rows, CSR coefficients)
         at_row, at = 0, 0
         for b, jr, ir in _blocks(nr, nq, self.br, self.bq):
             e = exponents[b * len(rows):(b + 1) * len(rows)]
             coded_rows = e != ZERO_BLOCK
             n = int(np.count_nonzero(coded_rows))
             length = lengths[at_row:at_row + n]
-            k = int(length.max(initial=0))
-            q = np.zeros((n, k))
-            q[np.arange(k) < length[:, None]] = ints[at:at + int(length.sum())]
+            values = ints[at:at + int(length.sum())]
             at_row, at = at_row + n, at + int(length.sum())
+            row_of = np.repeat(np.arange(n), length)
+            position = np.arange(values.size) - np.repeat(np.cumsum(length) - length, length)
+            keep = values != 0
             steps = p["base_step"] * 2.0 ** (e[coded_rows].astype(np.float64) / 8)
-            kr, kq = np.divmod(order[:k], self.bq)
-            self.blocks.append((jr, ir, rows[coded_rows], kr, kq,
-                                (q * steps[:, None]).astype(np.float32)))
-        self.nbytes = sum(blk[5].nbytes + blk[2].nbytes for blk in self.blocks)
-
-    def _basis(self, block, j: np.ndarray, i: np.ndarray) -> np.ndarray:
-        """The coded basis functions of ``block`` at its samples ``(j, i)`` (global
-        light indices inside the block), float64 ``(len(j), kept)``."""
-        (j0, _), (i0, _), _, kr, kq, _ = block
-        return self.phi_r[j - j0][:, kr] * self.phi_q[i - i0][:, kq]
+            matrix = csr_matrix(((values[keep] * steps[row_of[keep]]).astype(np.float32),
+                                 (row_of[keep], order[position[keep]])), shape=(n, self.br * self.bq))
+            self.blocks.append((jr, ir, rows[coded_rows], matrix))
+        self.nbytes = sum(r.nbytes + m.data.nbytes + m.indices.nbytes + m.indptr.nbytes
+                          for _, _, r, m in self.blocks)
 
     def weighted_sum(self, weights: np.ndarray, out: np.ndarray) -> None:
         """``out += sum_{j,i} weights[j, i] * samples[j, i]``; ``weights`` ``(nr, nq, C)``."""
         c = self.shape[-1]
         flat_out = out.reshape(-1)
         touched_j, touched_i = np.nonzero(np.any(weights != 0, axis=-1))
-        for block in self.blocks:
-            (j0, j1), (i0, i1), rows, _, _, coeffs = block
+        for (j0, j1), (i0, i1), rows, matrix in self.blocks:
             here = (touched_j >= j0) & (touched_j < j1) & (touched_i >= i0) & (touched_i < i1)
             if not np.any(here) or not len(rows):
                 continue
             j, i = touched_j[here], touched_i[here]
-            blended = weights[j, i].T @ self._basis(block, j, i)  # (C, kept)
+            basis = (self.phi_r[j - j0][:, :, None] * self.phi_q[i - i0][:, None, :]).reshape(len(j), -1)
+            blended = weights[j, i].T @ basis  # (C, br*bq)
             if np.all(blended == blended[0]):
-                flat_out[rows] += coeffs @ blended[0].astype(out.dtype)
+                flat_out[rows] += matrix @ blended[0].astype(out.dtype)
             else:
-                per_channel = coeffs @ blended.T.astype(out.dtype)  # (n, C)
+                per_channel = matrix @ blended.T.astype(out.dtype)  # (n, C)
                 flat_out[rows] += per_channel[np.arange(len(rows)), rows % c]
+
+    def _rows_at(self, matrix, sel: np.ndarray, blend_r: np.ndarray, blend_q: np.ndarray) -> np.ndarray:
+        """For rows ``sel`` of a block, ``sum_k D[k] blend_r[n, kr_k] blend_q[n, kq_k]`` with
+        per-row blends ``(len(sel), br)`` and ``(len(sel), bq)``; float64."""
+        part = matrix[sel]
+        row = np.repeat(np.arange(len(sel)), np.diff(part.indptr))
+        kr, kq = np.divmod(part.indices, self.bq)
+        terms = part.data * blend_r[row, kr] * blend_q[row, kq]
+        return np.bincount(row, weights=terms, minlength=len(sel))
 
     def gather(self, i0: np.ndarray, j0: np.ndarray, wq: np.ndarray, wr: np.ndarray,
                dtype: np.dtype) -> np.ndarray:
         """Per pixel ``(H, W)`` the bilinear blend of its cell's samples, ``(H, W, C)``.
 
-        A cell inside one block is one dot product per row with the separable blend
+        A cell inside one block reads each coefficient once with the separable blend
         ``((1-wr) phi_r[v] + wr phi_r[v+1]) x ((1-wq) phi_q[u] + wq phi_q[u+1])``; a cell
         across a block edge adds each block's corners on their own."""
         _, _, h, w, c = self.shape
-        values = np.zeros(h * w * c, dtype)
+        values = np.zeros(h * w * c, np.float64)
         flat = [a.reshape(-1) for a in (i0, j0, wq, wr)]
-        for block in self.blocks:
-            (bj0, bj1), (bi0, bi1), rows, kr, kq, coeffs = block
+        for (bj0, bj1), (bi0, bi1), rows, matrix in self.blocks:
             if not len(rows):
                 continue
             i, j, a, b = (x[rows // c] for x in flat)
@@ -260,26 +267,22 @@ class DctReader:
                 v, u, fa, fb = j[inner] - bj0, i[inner] - bi0, a[inner, None], b[inner, None]
                 blend_r = (1 - fb) * self.phi_r[v] + fb * self.phi_r[v + 1]
                 blend_q = (1 - fa) * self.phi_q[u] + fa * self.phi_q[u + 1]
-                basis = (blend_r[:, kr] * blend_q[:, kq]).astype(dtype, copy=False)
-                values[rows[inner]] += np.einsum("nk,nk->n", coeffs[inner].astype(dtype, copy=False), basis)
+                values[rows[inner]] += self._rows_at(matrix, inner, blend_r, blend_q)
             edge = np.flatnonzero((j + 1 >= bj0) & (j < bj1) & (i + 1 >= bi0) & (i < bi1) & ~within)
-            if edge.size:
-                blended = np.zeros((edge.size, coeffs.shape[1]))
-                for cj, ci, weight in cell_corners(i[edge], j[edge], a[edge], b[edge]):
-                    sel = np.flatnonzero((cj >= bj0) & (cj < bj1) & (ci >= bi0) & (ci < bi1) & (weight != 0))
-                    blended[sel] += weight[sel, None] * self._basis(block, cj[sel], ci[sel])
-                values[rows[edge]] += np.einsum("nk,nk->n", coeffs[edge].astype(dtype, copy=False),
-                                                blended.astype(dtype, copy=False))
-        return values.reshape(h, w, c)
+            for cj, ci, weight in cell_corners(i[edge], j[edge], a[edge], b[edge]):
+                sel = np.flatnonzero((cj >= bj0) & (cj < bj1) & (ci >= bi0) & (ci < bi1) & (weight != 0))
+                if sel.size:
+                    blend_r = weight[sel, None] * self.phi_r[cj[sel] - bj0]
+                    values[rows[edge[sel]]] += self._rows_at(matrix, edge[sel], blend_r,
+                                                             self.phi_q[ci[sel] - bi0])
+        return values.reshape(h, w, c).astype(dtype, copy=False)
 
     def decode(self) -> np.ndarray:
         """The whole decoded field, float32 ``(nr, nq, H, W, C)`` (float64 inverse DCT)."""
         samples = np.zeros(self.shape, np.float32)
         flat = as_rows(samples)
-        order = zigzag(self.br, self.bq)
-        for (j0, j1), (i0, i1), rows, _, _, coeffs in self.blocks:
-            full = np.zeros((len(rows), self.br * self.bq))
-            full[:, order[:coeffs.shape[1]]] = coeffs
-            block = idctn(full.reshape(-1, self.br, self.bq), axes=(1, 2), norm="ortho")
+        for (j0, j1), (i0, i1), rows, matrix in self.blocks:
+            full = matrix.toarray().astype(np.float64).reshape(-1, self.br, self.bq)
+            block = idctn(full, axes=(1, 2), norm="ortho")
             flat[j0:j1, i0:i1, rows] = block[:, :j1 - j0, :i1 - i0].transpose(1, 2, 0)
         return samples
