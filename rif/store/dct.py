@@ -14,7 +14,7 @@ on its own:
    so a passing step always exists. A block whose samples are all within the
    target of zero is not coded (``e = ZERO_BLOCK``). Then the error budget left
    over is spent: highest frequency first, each +-1 coefficient is dropped where the
-   block still holds the target (about 5% fewer bytes on glossy-blob);
+   block still holds the target (4.5% fewer bytes on glossy-blob);
 3. **coefficient ordering**: coefficients in zigzag order, each coded row's up to its
    last nonzero one, with the lengths in a stream of their own (on glossy-blob 12%
    smaller than storing coefficient ``k`` of every row together; 4% of it from

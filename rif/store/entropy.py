@@ -3,8 +3,8 @@
 Quantised transform coefficients are mostly small: they are stored as one ``int8``
 stream (values in ``[-127, 127]``) plus an ``int32`` escape stream for the few
 larger ones (their ``int8`` slot holds ``-128``), each compressed by zstd. Measured
-on the glossy-blob DCT coefficients this is 15% smaller than one ``int16`` stream;
-level 22 is 7% smaller than level 19.
+on the glossy-blob DCT coefficients this is 15% smaller than one ``int16`` stream
+(level 22 gains under 1% over 19; the field is written once and read many times).
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import numpy as np
 import zstandard
 
 ESCAPE = -128  # the int8 slot of a value held in the escape stream
-LEVEL = 22  # zstd level: the field is written once and read many times
+LEVEL = 22  # zstd level
 
 
 def compress_bytes(data: bytes, level: int = LEVEL) -> bytes:
