@@ -23,6 +23,8 @@ from rif.store.codec import Coded, Reader
 
 CODECS = {dct.NAME: (dct.encode, dct.DctReader), lowrank.NAME: (lowrank.encode, lowrank.LowRankReader)}
 CODEC_OPTIONS = {dct.NAME: ("block",), lowrank.NAME: ("tile",)}
+# A DCT block side above 255 would overflow the uint16 coefficient counts of a row.
+OPTION_RANGES = {"block": (2, 255), "tile": (1, 4096)}
 # First coding target as a fraction of the request: the float32 in-memory form rounds
 # each decoded sample by ~1e-7 of its size, far below this margin (2**-10 of the target).
 FIRST_TARGET = 1 - 2.0**-10
@@ -95,8 +97,9 @@ def compress_samples(field: Field, codec: str, max_added_error: float, *, progre
     if unknown:
         raise InputError(f"codec {codec!r} takes options {CODEC_OPTIONS[codec]}, not {sorted(unknown)}")
     for name, value in options.items():
-        if int(value) != value or value < (2 if name == "block" else 1):
-            raise InputError(f"--{name} must be an integer >= {2 if name == 'block' else 1}, not {value}")
+        low, high = OPTION_RANGES[name]
+        if int(value) != value or not low <= value <= high:
+            raise InputError(f"--{name} must be an integer in [{low}, {high}], not {value}")
     encode, reader_class = CODECS[codec]
     target = max_added_error / 255.0 * field.i_max
     coded_target = target * FIRST_TARGET

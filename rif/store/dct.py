@@ -151,6 +151,8 @@ def encode(samples: np.ndarray, target: float, *, block: int = DEFAULT_BLOCK) ->
         raise ValueError(f"target error must be > 0, not {target}")
     nr, nq = samples.shape[:2]
     br, bq = block_sizes(nr, nq, block)
+    if br * bq > np.iinfo(np.uint16).max:
+        raise ValueError(f"DCT blocks of {br}x{bq} lights are too large (row lengths are uint16)")
     rows = active_rows(samples)
     flat = as_rows(samples)
     base = target / math.sqrt(br * bq)

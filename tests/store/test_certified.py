@@ -41,7 +41,8 @@ def test_certificate_is_the_measured_error_of_every_sample(codec):
 def test_bad_requests_are_input_errors():
     field = smooth_field(fresh_rng("certificate-bad"))
     for codec, g, options in (("jpeg", 1.0, {}), ("dct", 0.0, {}), ("dct", float("nan"), {}),
-                              ("dct", 1.0, {"tile": 3}), ("dct", 1.0, {"block": 1})):
+                              ("dct", 1.0, {"tile": 3}), ("dct", 1.0, {"block": 1}),
+                              ("dct", 1.0, {"block": 256}), ("lowrank", 1.0, {"tile": 0})):
         with pytest.raises(InputError):
             compress_samples(field, codec, g, **options)
 
