@@ -156,8 +156,12 @@ def test_array_height_field_interpolates_its_samples_and_hits_exactly():
     h, hx, _ = relief.eval(x, y)
     assert lo <= h.min() and h.max() <= hi
     e = 1e-6
+    # A central difference errs by at most M e / 2 where |h''| <= M (Taylor with the
+    # curvature bound: the bicubic's h'' may jump at a knot inside [x - e, x + e]), plus
+    # rounding, about 2 ulp(1) / (2 e).
+    fd_tol = relief.curvature_bound() * e / 2 + 2 * np.finfo(float).eps / (2 * e)
     np.testing.assert_allclose(hx, (relief.eval(x + e, y)[0] - relief.eval(x - e, y)[0]) / (2 * e),
-                               atol=1e-6)
+                               atol=fd_tol)
     # Second differences along random directions never exceed the curvature bound.
     u = rng.normal(size=(len(x), 2))
     u /= np.linalg.norm(u, axis=1)[:, None]
