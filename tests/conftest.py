@@ -5,6 +5,11 @@ GL: ``gl_context`` is one headless EGL context for the whole session (made by
 the same context for one test, checked for GL errors before and after. With no
 OpenGL 3.3 context a GL test fails when ``CI=true`` (CI has Mesa) and is skipped
 with the reason elsewhere.
+
+``RIF_NO_GL=1`` simulates a machine without EGL: ``create_context`` raises
+``GLUnavailable`` for the whole session (in this process), so only the GL
+comparisons skip and every GL-free assertion still runs. Mutation testing runs
+this way.
 """
 
 from __future__ import annotations
@@ -12,6 +17,20 @@ from __future__ import annotations
 import os
 
 import pytest
+
+NO_GL_ENV = "RIF_NO_GL"
+
+
+def pytest_configure(config):
+    """Under ``RIF_NO_GL=1``, replace ``create_context`` before any test module imports it."""
+    if os.environ.get(NO_GL_ENV) != "1":
+        return
+    import rif.gl.context as context
+
+    def no_context(*args, **kwargs):
+        raise context.GLUnavailable(f"{NO_GL_ENV}=1 simulates a machine without EGL; or use --backend numpy")
+
+    context.create_context = no_context
 
 
 @pytest.fixture(scope="session")
