@@ -6,7 +6,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test report screenshots lint clean
+.PHONY: demo test report screenshots lint clean mutate
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -25,6 +25,14 @@ report: $(STAMP)
 
 screenshots: $(STAMP)
 	$(PY) -m app.viewer.screenshots --out docs/img
+
+# Mutation testing of the NumPy core (slow: not part of `make test`). One worker, low priority;
+# MUTANTS narrows it, e.g. `make mutate MUTANTS='rif.core.lights*'`. Results are cached in mutants/.
+MUTANTS ?= rif.core.relight* rif.core.lights* rif.core.field* rif.io.fieldfile* rif.core.layers* \
+           rif.theory.sampling* rif.theory.offplane* rif.theory.brdf* rif.recover.depth*
+mutate: $(STAMP)
+	RIF_NO_GL=1 nice -n 15 $(VENV)/bin/mutmut run --max-children 1 $(foreach m,$(MUTANTS),'$(m)') || true
+	$(PY) -m tests.mutation.score
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check rif app tests
