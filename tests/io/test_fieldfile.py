@@ -65,6 +65,18 @@ def _drop_sample(ch):
     return ch
 
 
+def _negative_depth(ch):
+    ch["Z"] = np.full_like(ch[sorted(ch)[0]], 1.0)
+    ch["Z"][2, 3] = -0.5
+    return ch
+
+
+def _nan_depth(ch):
+    ch["Z"] = np.full_like(ch[sorted(ch)[0]], 1.0)
+    ch["Z"][0, 0] = np.nan
+    return ch
+
+
 BAD = {
     "missing attribute": ({"drop": ["rif.gridSpacing"]}, "missing header attribute 'rif.gridSpacing'"),
     "bad attribute": ({"header": {"rif.gridSpacing": "wide"}}, "'rif.gridSpacing' is malformed"),
@@ -74,6 +86,20 @@ BAD = {
     "missing sample": ({"channels": _drop_sample}, "missing 1 sample channels"),
     "nan sample": ({"channels": _nan}, "NaN/Inf"),
     "not a field": ({"drop": ["rif.format"]}, "not a rif field file"),
+    "future version": ({"header": {"rif.version": 2}}, "field file version 2 is not supported"),
+    "version as text": ({"header": {"rif.version": "1"}}, "'rif.version' is malformed"),
+    "missing version": ({"drop": ["rif.version"]}, "missing header attribute 'rif.version'"),
+    "other qr plane": ({"header": {"rif.qrPlane": "x=0"}}, "unsupported qr plane 'x=0'"),
+    "missing qr plane": ({"drop": ["rif.qrPlane"]}, "missing header attribute 'rif.qrPlane'"),
+    "double precision": ({"header": {"rif.precision": "double"}}, "precision must be one of"),
+    "missing precision": ({"drop": ["rif.precision"]}, "missing header attribute 'rif.precision'"),
+    "two channels": ({"header": {"rif.channels": "R,G"}}, "channels must be 'Y' or 'R,G,B', not 'R,G'"),
+    "grey header, rgb pixels": ({"header": {"rif.channels": "Y"}}, "do not match"),
+    "negative depth": ({"channels": _negative_depth}, "depth channel Z must be finite and > 0"),
+    "nan depth": ({"channels": _nan_depth}, "depth channel Z must be finite and > 0"),
+    # refused by the Field model (a FieldError, also exit 2), not by the reader
+    "unknown light kind": ({"header": {"rif.lightKind": "spot"}}, "light_kind must be one of", rif.FieldError),
+    "missing light kind": ({"drop": ["rif.lightKind"]}, "missing header attribute 'rif.lightKind'"),
 }
 
 
@@ -83,9 +109,9 @@ def test_bad_field_files_give_one_line_and_exit_2(tmp_path, capsys, case):
     good = tmp_path / "good.exr"
     write_field(good, random_field(rng))
     bad = tmp_path / "bad.exr"
-    kwargs, message = BAD[case]
+    kwargs, message, *error = BAD[case]
     _rewrite(good, bad, **kwargs)
-    with pytest.raises(FieldFileError, match=message.replace("(", r"\(")):
+    with pytest.raises(error[0] if error else FieldFileError, match=message.replace("(", r"\(")):
         read_field(bad)
     out = tmp_path / "existing.png"
     out.write_bytes(b"keep me")
@@ -102,10 +128,11 @@ def test_truncated_and_garbage_files(tmp_path, capsys):
     data = good.read_bytes()
     (tmp_path / "cut.exr").write_bytes(data[: len(data) * 2 // 3])
     (tmp_path / "junk.exr").write_bytes(b"not an exr at all")
-    for name in ("cut.exr", "junk.exr", "absent.exr"):
+    # info reads only the header: the cut file's header is whole (0), the others have none (2)
+    for name, info_code in (("cut.exr", 0), ("junk.exr", 2), ("absent.exr", 2)):
         with pytest.raises(FieldFileError):
             read_field(tmp_path / name)
-        assert main(["info", str(tmp_path / name)]) in (0, 2)  # info reads only the header
+        assert main(["info", str(tmp_path / name)]) == info_code, name
         capsys.readouterr()
         assert main(["relight", str(tmp_path / name), "--light", "0,0", "-o",
                      str(tmp_path / "o.exr"), "--backend", "numpy"]) == 2
