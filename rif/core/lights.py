@@ -118,13 +118,13 @@ def needs_depth_message(light_kind: str = "point") -> str:
 
 
 def _split_spec(spec: str, what: str) -> tuple[list[float], np.ndarray]:
-    where, _, power = spec.partition(":")
+    where, colon, power = spec.partition(":")
     try:
         coords = [float(x) for x in where.split(",")]
-        intensity = _intensity([float(x) for x in power.split(",")] if power else 1.0)
+        values = [float(x) for x in power.split(",")] if colon else 1.0
     except ValueError:
         raise LightError(f"cannot read {what} {spec!r}: expected numbers like {_EXAMPLES[what]}") from None
-    return coords, intensity
+    return coords, _intensity(values)  # outside the try: its own message says what is wrong
 
 
 _EXAMPLES = {"light": "'0.1,-0.2' or '0.1,-0.2,-0.5:2' or '0,0:1,0.5,0.5'", "directional": "'0,0.3,-1:0.8'"}

@@ -72,14 +72,29 @@ def test_lafortune_spec_matches_library(capsys):
 
 
 def test_scene_mode(capsys):
+    # lambert-sphere: rho 0.25 (colour 1), a unit sphere centred at z = 3, the camera on the axis,
+    # so z_min is the pole's z = 2 (the pixel rays nearest the axis miss the pole by half a
+    # pixel, ~0.013 at distance 3: z rises by ~0.013^2 / 2 < 1e-4) and I_max is the preset's 0.06.
     f = _json(capsys, ["bound", "--scene", "lambert-sphere", "--json"])
-    from rif.scenes.scene import gbuffer, load_scene
+    assert f["z_min"] == pytest.approx(2.0, abs=1e-4) and f["z_min"] >= 2.0
+    assert f["i_max"] == 0.06
+    assert abs(f["B2_numeric"] / (3 * 0.25 / f["z_min"] ** 4) - 1) < LAMBERT_REL
 
-    sc = load_scene("lambert-sphere")
-    _, z_min, _ = sm.scene_inputs(sc, gbuffer(sc))
-    assert f["z_min"] == z_min and f["i_max"] == sc.i_max
-    rho = sc.materials[0].brdf.rho * sc.materials[0].factor(sc.channels).max()
-    assert abs(f["B2_numeric"] / (3 * rho / z_min**4) - 1) < LAMBERT_REL
+
+def test_depth_layer_note_when_the_layers_do_not_fit(capsys):
+    # Lambert rho 0.2 at z_min 1.5, I_max 0.05, 1 greylevel: 83 layers; 10 are not enough: the
+    # table is dropped and a note says why, in the text and in the JSON.
+    argv = ["bound", "--brdf", "lambert:0.2", "--zmin", "1.5", "--imax", "0.05", "--tolerance", "1"]
+    f = _json(capsys, [*argv, "--max-layers", "10", "--json"])
+    assert not f["depth_layers"]
+    notes = [n for n in f["notes"] if "over max_layers = 10" in n]
+    assert len(notes) == 1 and "raise max_layers" in notes[0], f["notes"]
+    assert main([*argv, "--max-layers", "10"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert f"note: {notes[0]}" in lines
+    assert any(x.startswith("depth layers") and x.rstrip().endswith("  0") for x in lines), lines
+    plain = _json(capsys, [*argv, "--json"])
+    assert len(plain["depth_layers"]) > 10 and not any("max_layers" in n for n in plain["notes"])
 
 
 @pytest.mark.parametrize("argv", [

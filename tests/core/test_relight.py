@@ -101,14 +101,6 @@ def test_off_plane_light_without_depth_is_refused():
         relight(field, [PointLight((0, 0, -0.5))])
 
 
-def test_numpy_relighter_matches_function():
-    rng = fresh_rng("relighter")
-    field = random_field(rng)
-    light = PointLight((field.grid.q[0] + 0.5 * field.grid.dq, field.grid.r[0], 0))
-    a = rif.NumpyRelighter(field, dtype=np.float64).relight([light]).image
-    assert np.array_equal(a, relight(field, [light], dtype=np.float64).image)
-
-
 def _offplane_field(rng):
     field = random_field(rng, nq=9, nr=7, w=10, h=8, depth=True, mask=True)
     return field

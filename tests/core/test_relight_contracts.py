@@ -1,0 +1,155 @@
+"""NumPy relighting by each function's own contract, against independent float64
+computations written out here: both grid edges under both policies, the clamped gain
+of queries beyond each side of the grid, and the NumPy relighter (on and off the plane,
+with its per-depth-map cache) against the formula of the module docstring.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import rif
+from rif.core.lights import DirectionalLight, PointLight
+from rif.core.relight import SNAP, bilinear_weights, clamped_gain, relight, sample_weights
+
+from tests.helpers import fresh_rng, random_field
+
+F64 = 1e-12  # float64 results computed along two different paths (relative, values ~1)
+OUT = 1e3 * SNAP  # a step off the grid far beyond the snap to a sample
+
+
+def _bilinear(field, q, r):
+    """Float64 bilinear value at (q, r) inside the grid, from the DESIGN formula."""
+    g = field.grid
+    fi, fj = (q - g.q0) / g.dq, (r - g.r0) / g.dr
+    i0, j0 = min(int(np.floor(fi)), g.nq - 2), min(int(np.floor(fj)), g.nr - 2)
+    tq, tr = fi - i0, fj - j0
+    s = field.samples.astype(np.float64)
+    return ((1 - tq) * (1 - tr) * s[j0, i0] + tq * (1 - tr) * s[j0, i0 + 1]
+            + (1 - tq) * tr * s[j0 + 1, i0] + tq * tr * s[j0 + 1, i0 + 1])
+
+
+@pytest.mark.parametrize("policy", ["clamp", "zero"])
+def test_every_grid_corner_and_edge_is_inside_and_exact(policy):
+    field = random_field(fresh_rng(f"edges-{policy}"))
+    g = field.grid
+    (qa, qb), (ra, rb) = g.q_range, g.r_range
+    for i, q in ((0, qa), (g.nq - 1, qb)):
+        for j, r in ((0, ra), (g.nr - 1, rb)):
+            out = relight(field, [PointLight((q, r, 0.0))], policy=policy)
+            assert out.coverage.all(), (policy, i, j)
+            assert np.array_equal(out.image, field.sample(i, j)), (policy, i, j)
+    # on the lower and the upper q edge, halfway between two r samples
+    for i, q in ((0, qa), (g.nq - 1, qb)):
+        r = g.r[1] + 0.5 * g.dr
+        out = relight(field, [PointLight((q, r, 0.0))], policy=policy, dtype=np.float64)
+        expect = 0.5 * (field.sample(i, 1).astype(np.float64) + field.sample(i, 2))
+        np.testing.assert_allclose(out.image, expect, rtol=F64, atol=0)
+        assert out.coverage.all()
+
+
+@pytest.mark.parametrize("side", ["q-low", "q-high", "r-low", "r-high"])
+def test_just_outside_each_edge(side):
+    field = random_field(fresh_rng(f"outside-{side}"))
+    g = field.grid
+    (qa, qb), (ra, rb) = g.q_range, g.r_range
+    qm, rm = g.q[1], g.r[2]  # a sample row / column well inside the other axis
+    q, r, i, j = {"q-low": (qa - OUT * g.dq, rm, 0, 2), "q-high": (qb + OUT * g.dq, rm, g.nq - 1, 2),
+                  "r-low": (qm, ra - OUT * g.dr, 1, 0), "r-high": (qm, rb + OUT * g.dr, 1, g.nr - 1)}[side]
+    *_, inside = bilinear_weights(g, q, r, "clamp")
+    assert not inside
+    clamped = relight(field, [PointLight((q, r, 0.0))], policy="clamp")
+    assert clamped.coverage.all() and np.array_equal(clamped.image, field.sample(i, j))
+    zero = relight(field, [PointLight((q, r, 0.0))], policy="zero")
+    assert not zero.coverage.any() and not zero.image.any()
+    weights, all_inside = sample_weights(field, [PointLight((q, r, 0.0))], "zero")
+    assert not all_inside and not weights.any()
+
+
+def test_zero_policy_keeps_inside_lights_and_drops_outside_ones():
+    field = random_field(fresh_rng("zero-mix"))
+    g = field.grid
+    inside = PointLight((g.q[2], g.r[1], 0.0), 2.0)
+    outside = PointLight((g.q0 - g.dq, g.r[1], 0.0))
+    out = relight(field, [inside, outside], policy="zero", dtype=np.float64)
+    np.testing.assert_allclose(out.image, 2.0 * field.sample(2, 1), rtol=F64)
+    assert not out.coverage.any()
+
+
+def _points(rng, n=6):
+    return np.stack([rng.uniform(-0.5, 0.5, n), rng.uniform(-0.5, 0.5, n), rng.uniform(0.5, 2.0, n)], -1)
+
+
+@pytest.mark.parametrize("side", ["below", "above"])
+def test_clamped_gain_is_the_clamped_points_falloff_ratio(side):
+    """q* beyond each side of the grid: gain |A q_c|^2 / |A L|^2, q_c the nearest grid corner."""
+    rng = fresh_rng(f"clamped-gain-{side}")
+    g = rif.LightGrid(-1.0, 0.5, 5, -0.8, 0.4, 5)  # q in [-1, 1], r in [-0.8, 0.8]
+    points = _points(rng)
+    light = PointLight((rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3), -0.7))
+    far = 5.0 if side == "above" else -5.0
+    qr = np.stack([np.full(len(points), far), np.full(len(points), far)], -1)
+    corner = np.array([1.0, 0.8, 0.0]) if side == "above" else np.array([-1.0, -0.8, 0.0])
+    L = np.array(light.position)
+    expect = [np.sum((corner - a) ** 2) / np.sum((L - a) ** 2) for a in points]
+    np.testing.assert_allclose(clamped_gain(g, points, light, qr), expect, rtol=F64)
+    # a directional light: |A q_c|^2 alone
+    sun = DirectionalLight((0.1, 0.2, -1.0))
+    np.testing.assert_allclose(clamped_gain(g, points, sun, qr), [np.sum((corner - a) ** 2) for a in points],
+                               rtol=F64)
+
+
+def test_clamped_gain_clamps_each_axis_on_its_own_and_is_the_query_gain_inside():
+    rng = fresh_rng("clamped-gain-axes")
+    g = rif.LightGrid(-1.0, 0.5, 5, -0.8, 0.4, 5)
+    points = _points(rng)
+    light = PointLight((0.1, -0.2, -0.4))
+    L = np.array(light.position)
+    inner = np.stack([rng.uniform(-0.9, 0.9, len(points)), rng.uniform(-0.7, 0.7, len(points))], -1)
+    qr = inner.copy()
+    qr[:3, 0] = [3.0, -3.0, np.inf]   # q beyond: clamped to 1, -1, 1; r kept
+    qr[3:, 1] = [9.0, -9.0, -np.inf]  # r beyond: clamped to 0.8, -0.8, -0.8; q kept
+    qc = inner.copy()
+    qc[:3, 0] = [1.0, -1.0, 1.0]
+    qc[3:, 1] = [0.8, -0.8, -0.8]
+    expect = [(np.sum((c - a[:2]) ** 2) + a[2] ** 2) / np.sum((L - a) ** 2) for a, c in zip(points, qc, strict=True)]
+    np.testing.assert_allclose(clamped_gain(g, points, light, qr), expect, rtol=F64)
+    inside = [(np.sum((c - a[:2]) ** 2) + a[2] ** 2) / np.sum((L - a) ** 2) for a, c in zip(points, inner, strict=True)]
+    np.testing.assert_allclose(clamped_gain(g, points, light, inner), inside, rtol=F64)
+
+
+def test_clamped_gain_of_a_light_at_the_point_is_zero_not_nan():
+    g = rif.LightGrid(-1.0, 0.5, 5, -0.8, 0.4, 5)
+    a = np.array([[0.2, 0.1, 1.0]])
+    gain = clamped_gain(g, a, PointLight((0.2, 0.1, 1.0)), np.array([[0.0, 0.0]]))
+    assert gain.tolist() == [0.0]
+
+
+def _off_plane_pixel(field, depth, light, y, x):
+    """The relit value of one pixel by the module docstring's formula, float64."""
+    cam = field.camera
+    ray = cam.R @ np.linalg.inv(cam.K) @ np.array([x, y, 1.0])
+    A = cam.C + depth[y, x] * ray / np.linalg.norm(ray)
+    L = np.array(light.position)
+    t = A[2] / (A[2] - L[2])
+    qs = A + t * (L - A)
+    return _bilinear(field, qs[0], qs[1])[y, x] * t**2 * light.intensity
+
+
+def test_numpy_relighter_off_plane_matches_the_formula_and_follows_the_depth_map():
+    rng = fresh_rng("relighter-contract")
+    field = random_field(rng, nq=9, nr=7, w=10, h=8, depth=True)
+    g = field.grid
+    # a light behind the plane, near the grid centre, so every query lands inside the grid
+    light = PointLight((g.q0 + 4.2 * g.dq, g.r0 + 3.1 * g.dr, -0.05), 1.3)
+    relighter = rif.NumpyRelighter(field, dtype=np.float64)
+    pixels = [(int(rng.integers(8)), int(rng.integers(10))) for _ in range(6)]
+    for depth in (np.asarray(field.depth, np.float64), np.asarray(field.depth, np.float64) * 1.5):
+        out = relighter.relight([light], depth=depth)
+        for y, x in pixels:
+            np.testing.assert_allclose(out.image[y, x], _off_plane_pixel(field, depth, light, y, x), rtol=1e-9)
+    on = PointLight((g.q[3] + 0.25 * g.dq, g.r[2] + 0.75 * g.dr, 0.0))
+    np.testing.assert_allclose(relighter.relight([on]).image, _bilinear(field, *on.position[:2]), rtol=F64)
+    assert relighter.relight([on]).image.dtype == np.float64
+    assert rif.NumpyRelighter(field).relight([on]).image.dtype == np.float32
