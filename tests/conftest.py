@@ -59,3 +59,14 @@ def gl_ctx(gl_context):
         yield gl_context
         error = gl_context.error
         assert error == "GL_NO_ERROR", f"the test left {error}"
+
+
+@pytest.fixture(params=["numpy", "gl"])
+def gl_or_none(request):
+    """Runs a test twice: ``None`` for its GL-free half (the NumPy assertions, which run
+    without EGL), then the ``gl_ctx`` context for the GL comparisons (skipped, or failed
+    under CI, where no context can be made)."""
+    if request.param == "numpy":
+        yield None
+    else:
+        yield request.getfixturevalue("gl_ctx")

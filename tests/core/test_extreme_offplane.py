@@ -3,12 +3,14 @@ query exactly at a sample and on the grid's edge, ``L_z -> 0-`` (the on-plane re
 ``L_z -> -inf`` (the directional result, intensity scaled by distance^2), depth at and
 beyond the infinity depth (the layer table's end), grazing rays. Every image is finite;
 GL stays within ``tests/offplane_tolerance.py``'s bound of NumPy off its ambiguous
-pixels, and what either side may do on those is stated and checked.
+pixels, and what either side may do on those is stated and checked. Each test runs its
+NumPy assertions without GL too (``gl_or_none``); only the GL comparisons need EGL.
 """
 
 from __future__ import annotations
 
 import math
+from contextlib import nullcontext
 
 import numpy as np
 import pytest
@@ -33,14 +35,28 @@ def _sphere() -> rif.Field:
     return next(f for n, f in preset_fields() if n == "lambert-sphere")
 
 
+def _relighter(ctx, field, **options):
+    """A GLRelighter on ``ctx``, or nothing (None) for a test's GL-free run."""
+    return nullcontext(None) if ctx is None else GLRelighter(field, ctx=ctx, **options)
+
+
 def _both(gl, field, lights, depth=None, policy="clamp", variant="hardware"):
-    """NumPy float64 and GL of the same relight, checked against each other."""
+    """NumPy float64 and GL of the same relight, with the GL bound; ``(want, None, None)``
+    without GL."""
     want = relight(field, lights, policy=policy, dtype=np.float64, depth=depth)
-    got = gl.relight(lights, policy=policy, depth=depth)
     assert np.all(np.isfinite(want.image)), "NumPy image has NaN or inf"
+    if gl is None:
+        return want, None, None
+    got = gl.relight(lights, policy=policy, depth=depth)
     bound = gl_bound(field, lights, depth, variant, gl.precision, gl.ctx.info["GL_RENDERER"],
                      policy)
     return want, got, bound
+
+
+def _check(case, got, want, bound) -> None:
+    """GL within its bound of NumPy (nothing to check without GL)."""
+    if got is not None:
+        check(case, got, want, bound)
 
 
 def _pixel(rng, field) -> tuple[int, int]:
@@ -49,12 +65,12 @@ def _pixel(rng, field) -> tuple[int, int]:
     return int(v), int(u)
 
 
-def test_light_touching_the_surface(gl_ctx):
+def test_light_touching_the_surface(gl_or_none):
     rng = fresh_rng("extreme-touch")
     field = _sphere()
     points, _ = surface_points(field)
     v, u = _pixel(rng, field)
-    with GLRelighter(field, ctx=gl_ctx) as gl:
+    with _relighter(gl_or_none, field) as gl:
         for dz in (0.0, 1e-9, -1e-9):  # on the surface point, just behind, just in front
             light = PointLight(tuple(points[v, u] + (0, 0, dz)))
             want, got, bound = _both(gl, field, [light])
@@ -67,11 +83,12 @@ def test_light_touching_the_surface(gl_ctx):
             # distance from the axis of the sphere seen head-on): lit on one side only,
             # with a gain up to ~1e14 where lit
             level = np.abs(points[..., 2] - light.position[2]) <= 1e-6 * points[v, u, 2]
-            assert np.all(level[bound.ambiguous]), case
-            check(case, got, want, bound)
+            if gl is not None:
+                assert np.all(level[bound.ambiguous]), case
+            _check(case, got, want, bound)
 
 
-def test_query_exactly_at_a_sample(gl_ctx):
+def test_query_exactly_at_a_sample(gl_or_none):
     """For pixel P, a light on the line from A_P through sample S, beyond the plane:
     q*_P = S, so P's value is the sample times t^2, exactly (NumPy snaps to it)."""
     rng = fresh_rng("extreme-at-sample")
@@ -80,7 +97,7 @@ def test_query_exactly_at_a_sample(gl_ctx):
     points, _ = surface_points(field)
     v, u = _pixel(rng, field)
     A = points[v, u]
-    with GLRelighter(field, ctx=gl_ctx, variant="exact") as gl:
+    with _relighter(gl_or_none, field, variant="exact") as gl:
         for j in range(g.nr):
             for i in range(g.nq):
                 s = np.array([g.q[i], g.r[j], 0.0])
@@ -94,13 +111,13 @@ def test_query_exactly_at_a_sample(gl_ctx):
                     assert want.coverage[v, u], f"sample {(i, j)}: an edge sample is inside"
                     case = f"q* at sample {(i, j)}, {policy}"
                     edge = i in (0, g.nq - 1) or j in (0, g.nr - 1)
-                    if policy == "zero" and edge and bound.ambiguous[v, u]:
+                    if gl is not None and policy == "zero" and edge and bound.ambiguous[v, u]:
                         # float32 q* may fall just outside: then P is uncovered and unlit
                         assert got.coverage[v, u] or got.image[v, u].max() == 0, case
-                    check(case, got, want, bound)
+                    _check(case, got, want, bound)
 
 
-def test_query_on_the_grid_edge(gl_ctx):
+def test_query_on_the_grid_edge(gl_or_none):
     rng = fresh_rng("extreme-grid-edge")
     field = _sphere()
     g = field.grid
@@ -110,7 +127,7 @@ def test_query_on_the_grid_edge(gl_ctx):
     (qa, qb), (ra, rb) = g.q_range, g.r_range
     edges = [(qb, rng.uniform(ra, rb)), (qa, rng.uniform(ra, rb)), (rng.uniform(qa, qb), rb),
              (rng.uniform(qa, qb), ra), (qb, rb)]
-    with GLRelighter(field, ctx=gl_ctx) as gl:
+    with _relighter(gl_or_none, field) as gl:
         for q, r in edges:
             for off in (0.0, 1e-3 * g.dq):  # on the edge, and just outside it
                 s = np.array([q + off * np.sign(q), r + off * np.sign(r), 0.0])
@@ -120,11 +137,13 @@ def test_query_on_the_grid_edge(gl_ctx):
                     case = f"q* {'on' if off == 0 else 'just off'} edge ({q:.3g}, {r:.3g}), {policy}"
                     if policy == "zero":
                         assert want.coverage[v, u] == (off == 0), case
-                        if bound.ambiguous[v, u]:
+                        if gl is None:
+                            pass
+                        elif bound.ambiguous[v, u]:
                             assert got.coverage[v, u] or got.image[v, u].max() == 0, case
                         else:
                             assert got.coverage[v, u] == want.coverage[v, u], case
-                    check(case, got, want, bound)
+                    _check(case, got, want, bound)
 
 
 def _lipschitz(field, points, valid, light, q, r):
@@ -141,25 +160,26 @@ def _lipschitz(field, points, valid, light, q, r):
     return np.where(valid, d_q * fq + d_r * fr + 4 * top * fq * fr + top * np.abs(gain - 1), 0)
 
 
-def test_light_approaching_the_plane_gives_the_on_plane_result(gl_ctx):
+def test_light_approaching_the_plane_gives_the_on_plane_result(gl_or_none):
     rng = fresh_rng("extreme-lz-zero")
     field = _sphere()
     points, valid = surface_points(field)
     q, r = (float(x) for x in rng.uniform(-1, 1, 2))
     on = PointLight((q, r, 0.0))
-    with GLRelighter(field, ctx=gl_ctx) as gl:
+    with _relighter(gl_or_none, field) as gl:
         want_on, got_on, bound_on = _both(gl, field, [on])
         errors = []
         steps = (1e-1, 1e-3, 1e-6, 1e-9)
         for h in steps:
             light = PointLight((q, r, -h))
             want, got, bound = _both(gl, field, [light])
-            check(f"L_z = {-h:g}", got, want, bound)
+            _check(f"L_z = {-h:g}", got, want, bound)
             step = _lipschitz(field, points, valid, light, q, r)
             gap = np.abs(want.image - want_on.image).max(axis=-1)
             assert np.all(gap <= step * (1 + 1e-9) + 1e-15), f"L_z = {-h:g}: beyond first order"
-            gl_gap = np.abs(got.image - got_on.image).max(axis=-1)
-            assert np.all(gl_gap <= step + bound.tol + bound_on.tol), f"GL, L_z = {-h:g}"
+            if gl is not None:
+                gl_gap = np.abs(got.image - got_on.image).max(axis=-1)
+                assert np.all(gl_gap <= step + bound.tol + bound_on.tol), f"GL, L_z = {-h:g}"
             errors.append(gap.max())
         print("[L_z -> 0-] max |off - on| " + ", ".join(f"{e:.3g}" for e in errors))
         # first order in h: |q* - (q, r)| and |t^2 - 1| are h / (A_z + h) times O(1), so
@@ -169,7 +189,7 @@ def test_light_approaching_the_plane_gives_the_on_plane_result(gl_ctx):
             assert abs(e / h - slope) <= FIRST_ORDER_REL * slope, f"h = {h:g}: not first order"
 
 
-def test_light_receding_to_infinity_gives_the_directional_result(gl_ctx):
+def test_light_receding_to_infinity_gives_the_directional_result(gl_or_none):
     rng = fresh_rng("extreme-lz-inf")
     field = _sphere()
     tilt, turn = rng.uniform(0, math.radians(40)), rng.uniform(0, 2 * math.pi)
@@ -178,16 +198,17 @@ def test_light_receding_to_infinity_gives_the_directional_result(gl_ctx):
     power = float(rng.uniform(0.5, 2))
     sun = DirectionalLight(tuple(w), power)
     centre = np.array([0.0, 0.0, 2.5])  # the sphere's middle depth
-    with GLRelighter(field, ctx=gl_ctx) as gl:
+    with _relighter(gl_or_none, field) as gl:
         want_sun, got_sun, bound_sun = _both(gl, field, [sun])
         errors = {}
         for dist in (1e2, 1e4, 1e6):
             light = PointLight(tuple(centre + dist * w), power * dist**2)
             want, got, bound = _both(gl, field, [light])
-            check(f"point light at distance {dist:g}", got, want, bound)
+            _check(f"point light at distance {dist:g}", got, want, bound)
             errors[dist] = float(np.abs(want.image - want_sun.image).max())
-            gl_gap = np.abs(got.image - got_sun.image).max(axis=-1)
-            assert np.all(gl_gap <= errors[dist] + bound.tol + bound_sun.tol), f"GL, {dist:g}"
+            if gl is not None:
+                gl_gap = np.abs(got.image - got_sun.image).max(axis=-1)
+                assert np.all(gl_gap <= errors[dist] + bound.tol + bound_sun.tol), f"GL, {dist:g}"
         print("[L_z -> -inf] max |point d^2 - directional| " +
               ", ".join(f"d={d:g}: {e:.3g}" for d, e in errors.items()))
         # first order in 1/d: the direction from A to L is w + O(|A - centre| / d)
@@ -195,7 +216,7 @@ def test_light_receding_to_infinity_gives_the_directional_result(gl_ctx):
         assert errors[1e6] <= 1.1e-2 * errors[1e4] + 1e-12 * float(want_sun.image.max())
 
 
-def test_depth_at_and_beyond_the_infinity_depth(gl_ctx):
+def test_depth_at_and_beyond_the_infinity_depth(gl_or_none):
     field = _sphere()
     layered = layer_depth(field, "auto")
     assert not math.isfinite(layered.table.boundaries[-1])
@@ -208,15 +229,15 @@ def test_depth_at_and_beyond_the_infinity_depth(gl_ctx):
              "auto table, x1e3": quantise(field, layered.table, depth=far),
              "z table end": quantise(field, z_table)}
     assert np.all(cases["auto table, x1e3"].index[layered.valid] == layered.count - 1)
-    with GLRelighter(field, ctx=gl_ctx) as gl:
+    with _relighter(gl_or_none, field) as gl:
         for case, depth in cases.items():
             for policy in ("clamp", "zero"):
                 want, got, bound = _both(gl, field, lights, depth=depth, policy=policy)
-                check(f"{case}, {policy}", got, want, bound)
+                _check(f"{case}, {policy}", got, want, bound)
                 assert want.image.max() > 0, case
 
 
-def test_grazing_rays(gl_ctx):
+def test_grazing_rays(gl_or_none):
     """A camera 84 degrees off the plane's normal (cos phi from 0.013 to 0.19): long rays,
     float32 A and q* errors ~ 1/cos phi larger, still within the bound; auto layers
     refuse with a clear message."""
@@ -234,11 +255,11 @@ def test_grazing_rays(gl_ctx):
     depth = ((z - cam.C[2]) / c).astype(np.float32)
     field = rif.Field(sphere.samples, sphere.grid, cam, sphere.i_max, depth=depth)
     lights = [PointLight((0.2, -1.0, -0.5)), DirectionalLight((0.0, 0.3, -1.0))]
-    with GLRelighter(field, ctx=gl_ctx) as gl:
+    with _relighter(gl_or_none, field) as gl:
         for mode in ("exact", 6):
             depth_used = layer_depth(field, mode, brdf="lambert:0.25")
             for policy in ("clamp", "zero"):
                 want, got, bound = _both(gl, field, lights, depth=depth_used, policy=policy)
-                check(f"grazing, {mode}, {policy}", got, want, bound)
+                _check(f"grazing, {mode}, {policy}", got, want, bound)
     with pytest.raises(rif.errors.InputError, match="cos phi"):
         layer_depth(field, "auto", tolerance=1.0)
