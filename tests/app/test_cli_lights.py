@@ -98,3 +98,22 @@ def test_the_error_example_is_parseable():
     assert [p.position for p in parsed] == [(0.1, -0.2, 0.0), (0.1, -0.2, -0.5), (0.0, 0.0, 0.0)]
     assert parsed[2].intensity.tolist() == [1.0, 0.5, 0.5]
     assert math.isclose(float(np.sum(parsed[1].intensity)), 2.0)
+
+
+@pytest.mark.parametrize("make", [
+    lambda: DirectionalLight((0.0, -1.0)),            # not a 3-vector
+    lambda: DirectionalLight((0.0, 0.0, -1.0, 0.0)),
+    lambda: DirectionalLight((1.0, 0.0, 0.1)),        # z > 0 after normalising (< 1)
+    lambda: PointLight((0.0, 1.0)),
+    lambda: PointLight((0.0, 1.0, 2.0), [1.0, 2.0]),  # two channels
+])
+def test_light_models_refuse_malformed_vectors(make):
+    with pytest.raises(LightError):
+        make()
+
+
+def test_integer_vectors_are_taken_as_floats():
+    sun = DirectionalLight((0, 3, -4), 2)
+    assert sun.direction == (0.0, 0.6, -0.8) and sun.intensity.dtype == np.float64
+    lamp = PointLight((1, 2, 0))
+    assert lamp.position == (1.0, 2.0, 0.0) and lamp.on_plane

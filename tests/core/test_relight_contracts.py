@@ -72,9 +72,27 @@ def test_zero_policy_keeps_inside_lights_and_drops_outside_ones():
     g = field.grid
     inside = PointLight((g.q[2], g.r[1], 0.0), 2.0)
     outside = PointLight((g.q0 - g.dq, g.r[1], 0.0))
-    out = relight(field, [inside, outside], policy="zero", dtype=np.float64)
-    np.testing.assert_allclose(out.image, 2.0 * field.sample(2, 1), rtol=F64)
-    assert not out.coverage.any()
+    for lights in ([inside, outside], [outside, inside]):  # the order does not matter
+        out = relight(field, lights, policy="zero", dtype=np.float64)
+        np.testing.assert_allclose(out.image, 2.0 * field.sample(2, 1), rtol=F64)
+        assert not out.coverage.any()
+    # the default policy is clamp: the outside light reads the edge sample
+    weights, all_inside = sample_weights(field, [outside])
+    assert not all_inside and weights[1, 0].tolist() == [1.0] * weights.shape[-1]
+
+
+def test_lights_sharing_a_cell_add_up():
+    """Two lights in the same cell (every corner weighted twice) and one on the cell's
+    far corner: the sum of the three bilinear values, float64."""
+    rng = fresh_rng("one-cell")
+    field = random_field(rng)
+    g = field.grid
+    i, j = int(rng.integers(g.nq - 1)), int(rng.integers(g.nr - 1))
+    lights = [PointLight((g.q[i] + fq * g.dq, g.r[j] + fr * g.dr, 0.0), p)
+              for fq, fr, p in ((0.3, 0.6, 1.5), (0.7, 0.2, 0.5), (1.0, 1.0, 2.0))]
+    expect = sum(_bilinear(field, *x.position[:2]) * x.intensity for x in lights)
+    out = relight(field, lights, dtype=np.float64)
+    np.testing.assert_allclose(out.image, expect, rtol=F64)
 
 
 def _points(rng, n=6):
@@ -153,3 +171,38 @@ def test_numpy_relighter_off_plane_matches_the_formula_and_follows_the_depth_map
     np.testing.assert_allclose(relighter.relight([on]).image, _bilinear(field, *on.position[:2]), rtol=F64)
     assert relighter.relight([on]).image.dtype == np.float64
     assert rif.NumpyRelighter(field).relight([on]).image.dtype == np.float32
+
+
+def test_a_light_within_the_snap_of_a_sample_reproduces_it_bit_exactly():
+    rng = fresh_rng("snap")
+    field = random_field(rng)
+    g = field.grid
+    for i, j in ((1, 1), (g.nq - 2, g.nr - 1), (2, 0)):
+        for off in (-1e-12, 1e-12):  # far inside SNAP (1e-9 of a cell), either side
+            light = PointLight((g.q[i] + off * g.dq, g.r[j] - off * g.dr, 0.0))
+            out = relight(field, [light], dtype=np.float64).image
+            assert np.array_equal(out, field.sample(i, j)), (i, j, off)
+    # beyond the snap the weights are the plain fractions: close to, not equal to, the sample
+    light = PointLight((g.q[1] + 1e-6 * g.dq, g.r[1], 0.0))
+    out = relight(field, [light], dtype=np.float64).image
+    np.testing.assert_allclose(out, _bilinear(field, *light.position[:2]), rtol=F64)
+    assert not np.array_equal(out, field.sample(1, 1))
+
+
+def test_depth_is_usable_where_finite_positive_and_covered():
+    from rif.core.relight import depth_along_rays
+
+    rng = fresh_rng("depth-validity")
+    field = random_field(rng, w=6, h=4, depth=True)
+    depth = np.asarray(field.depth, np.float64).copy()
+    depth[0, :4] = [np.inf, np.nan, -1.0, 0.0]
+    a, valid = depth_along_rays(field, depth)
+    expect = np.ones((4, 6), bool)
+    expect[0, :4] = False
+    assert np.array_equal(valid, expect)
+    assert a.dtype == np.float64 and np.all(a[~valid] == 0) and np.array_equal(a[valid], depth[valid])
+    masked = rif.Field(field.samples, field.grid, field.camera, field.i_max, depth=field.depth,
+                       mask=~expect)
+    assert not depth_along_rays(masked)[1][expect].any()
+    with pytest.raises(rif.core.lights.LightError, match="shape"):
+        depth_along_rays(field, depth[:, :5])

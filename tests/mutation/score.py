@@ -1,7 +1,10 @@
 """Print the mutation score per module from mutmut's results (``make mutate`` runs this).
 
-Usage: ``python -m tests.mutation.score [--json]``, in the repository root after
-``mutmut run``. A mutant counts as killed when mutmut says "killed" or "timeout"
+Usage: ``python -m tests.mutation.score [--json] [--baseline DIR]``, in the repository
+root after ``mutmut run``. ``--baseline DIR`` starts from the verdicts of an earlier run in
+``DIR`` (another checkout's root) and replaces them by this run's for every function this
+run checked: re-running only the earlier survivors after adding tests updates the score
+(a test added cannot revive a killed mutant). A mutant counts as killed when mutmut says "killed" or "timeout"
 (an infinite loop is caught); "survived" and "no tests" count against the score.
 Survivors named in ``tests/mutation/equivalent.md`` (one line each, the mutant's
 name in backquotes, then the reason) are equivalent: they leave the denominator.
@@ -27,15 +30,29 @@ def module_of(mutant: str) -> str:
     return m.group("module") if m else mutant.rsplit(".", 1)[0]
 
 
-def read_results(mutmut: str) -> dict[str, str]:
-    """Mutant name -> status, from ``mutmut results --all true``."""
-    out = subprocess.run([mutmut, "results", "--all", "true"], capture_output=True, text=True, check=True)
+def read_results(mutmut: str, cwd: str | None = None) -> dict[str, str]:
+    """Mutant name -> status, from ``mutmut results --all true`` (run in ``cwd``)."""
+    out = subprocess.run([mutmut, "results", "--all", "true"], capture_output=True, text=True, check=True,
+                         cwd=cwd)
     results = {}
     for line in out.stdout.splitlines():
         name, sep, status = line.strip().rpartition(": ")
         if sep and name and not name.startswith("#"):
             results[name] = status.strip()
     return results
+
+
+def function_of(mutant: str) -> str:
+    """``rif.core.lights.x_parse_light__mutmut_3`` -> ``rif.core.lights.x_parse_light``."""
+    return mutant.rsplit("__mutmut_", 1)[0]
+
+
+def merge(baseline: dict[str, str], current: dict[str, str]) -> dict[str, str]:
+    """The baseline's verdicts, with every function the current run checked taken from it."""
+    rerun = {function_of(n) for n, s in current.items() if s != "not checked"}
+    merged = {n: s for n, s in baseline.items() if function_of(n) not in rerun}
+    merged.update({n: s for n, s in current.items() if function_of(n) in rerun})
+    return merged
 
 
 def equivalent_names(path: Path = EQUIVALENT) -> set[str]:
@@ -65,7 +82,10 @@ def score(results: dict[str, str], equivalent: set[str]) -> dict[str, dict]:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     mutmut = str(Path(sys.executable).with_name("mutmut"))
-    table = score(read_results(mutmut), equivalent_names())
+    results = read_results(mutmut)
+    if "--baseline" in argv:
+        results = merge(read_results(mutmut, argv[argv.index("--baseline") + 1]), results)
+    table = score(results, equivalent_names())
     if "--json" in argv:
         print(json.dumps(table, indent=2))
         return 0
