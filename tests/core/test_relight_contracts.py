@@ -137,11 +137,46 @@ def test_clamped_gain_clamps_each_axis_on_its_own_and_is_the_query_gain_inside()
     np.testing.assert_allclose(clamped_gain(g, points, light, inner), inside, rtol=F64)
 
 
-def test_clamped_gain_of_a_light_at_the_point_is_zero_not_nan():
+def test_clamped_gain_near_and_at_the_light():
     g = rif.LightGrid(-1.0, 0.5, 5, -0.8, 0.4, 5)
-    a = np.array([[0.2, 0.1, 1.0]])
-    gain = clamped_gain(g, a, PointLight((0.2, 0.1, 1.0)), np.array([[0.0, 0.0]]))
-    assert gain.tolist() == [0.0]
+    light = PointLight((0.2, 0.1, 1.0))
+    a = np.array([[0.2, 0.1, 1.0], [0.2, 0.1, 1.5], [0.5, 0.5, 1.25]])  # at it, 0.5 and 0.25+ away
+    qr = np.array([[0.0, 0.0], [3.0, 0.0], [-0.5, -2.0]])
+    qc = np.array([[0.0, 0.0], [1.0, 0.0], [-0.5, -0.8]])
+    L = np.array(light.position)
+    expect = [0.0] + [(np.sum((c - p[:2]) ** 2) + p[2] ** 2) / np.sum((L - p) ** 2)
+                      for p, c in zip(a[1:], qc[1:], strict=True)]
+    np.testing.assert_allclose(clamped_gain(g, a, light, qr), expect, rtol=F64, atol=0)
+
+
+def test_plane_query_meets_the_plane_on_the_line_to_the_light():
+    """q* = A + t (L - A), t = A_z / (A_z - L_z), factor t^2, lit where L_z < A_z (a light
+    just behind the point's depth too); directional: q* = A + (-A_z / w_z) w, factor s^2."""
+    from rif.core.relight import plane_query
+
+    rng = fresh_rng("plane-query")
+    points = _points(rng, 5)
+    points[0, 2], points[1, 2] = 0.2, 0.9  # the light below sits 0.3 and 1.0 behind them
+    light = PointLight((0.1, -0.2, -0.1))
+    qr, factor, lit = plane_query(points, light)
+    L = np.array(light.position)
+    assert lit.all()
+    for p, q, f in zip(points, qr, factor, strict=True):
+        t = p[2] / (p[2] - L[2])
+        np.testing.assert_allclose(q, (p + t * (L - p))[:2], rtol=F64)
+        assert f == pytest.approx(t * t, rel=F64)
+    front = PointLight((0.1, -0.2, 1.0))  # in front of some points, level with none
+    _, _, lit = plane_query(points, front)
+    assert np.array_equal(lit, points[:, 2] > 1.0)
+    level = PointLight((0.0, 0.0, float(points[2, 2])))
+    assert not plane_query(points, level)[2][2]
+    sun = DirectionalLight((0.3, -0.1, -1.0))
+    w = np.array(sun.direction)
+    qr, factor, lit = plane_query(points, sun)
+    s = -points[:, 2] / w[2]
+    np.testing.assert_allclose(qr, (points + s[:, None] * w)[:, :2], rtol=F64)
+    np.testing.assert_allclose(factor, s * s, rtol=F64)
+    assert lit.all()
 
 
 def _off_plane_pixel(field, depth, light, y, x):
