@@ -202,6 +202,13 @@ def test_numpy_relighter_off_plane_matches_the_formula_and_follows_the_depth_map
         out = relighter.relight([light], depth=depth)
         for y, x in pixels:
             np.testing.assert_allclose(out.image[y, x], _off_plane_pixel(field, depth, light, y, x), rtol=1e-9)
+    # the field's own depth by default, on every call (the cached points stay right)
+    fresh = rif.NumpyRelighter(field, dtype=np.float64)
+    own = np.asarray(field.depth, np.float64)
+    for _ in range(2):
+        out = fresh.relight([light])
+        for y, x in pixels:
+            np.testing.assert_allclose(out.image[y, x], _off_plane_pixel(field, own, light, y, x), rtol=1e-9)
     on = PointLight((g.q[3] + 0.25 * g.dq, g.r[2] + 0.75 * g.dr, 0.0))
     np.testing.assert_allclose(relighter.relight([on]).image, _bilinear(field, *on.position[:2]), rtol=F64)
     assert relighter.relight([on]).image.dtype == np.float64
@@ -236,8 +243,64 @@ def test_depth_is_usable_where_finite_positive_and_covered():
     expect[0, :4] = False
     assert np.array_equal(valid, expect)
     assert a.dtype == np.float64 and np.all(a[~valid] == 0) and np.array_equal(a[valid], depth[valid])
-    masked = rif.Field(field.samples, field.grid, field.camera, field.i_max, depth=field.depth,
-                       mask=~expect)
-    assert not depth_along_rays(masked)[1][expect].any()
+    # the mask removes pixels; it never makes an unusable depth usable
+    mask = np.ones((4, 6), bool)
+    mask[2, 3] = False
+    masked = rif.Field(field.samples, field.grid, field.camera, field.i_max, depth=field.depth, mask=mask)
+    _, valid = depth_along_rays(masked, depth)
+    assert np.array_equal(valid, expect & mask)
+    # the field's own float32 depth comes back as float64
+    a, valid = depth_along_rays(field)
+    assert a.dtype == np.float64 and valid.all()
+    np.testing.assert_array_equal(a, np.asarray(field.depth, np.float64))
     with pytest.raises(rif.core.lights.LightError, match="shape"):
         depth_along_rays(field, depth[:, :5])
+
+
+@pytest.mark.parametrize("policy", ["clamp", "zero"])
+def test_gather_bilinear_reads_per_pixel_queries(policy):
+    from rif.core.relight import gather_bilinear
+
+    rng = fresh_rng(f"gather-{policy}")
+    field = random_field(rng, w=5, h=4)
+    g = field.grid
+    (qa, qb), (ra, rb) = g.q_range, g.r_range
+    qr = np.stack([rng.uniform(qa, qb, (4, 5)), rng.uniform(ra, rb, (4, 5))], -1)
+    qr[0, 0] = (qa - 2 * g.dq, g.r[1])  # left of the grid: clamps to column 0
+    qr[1, 2] = (g.q[2], rb + 3 * g.dr)  # below it: clamps to the last row
+    qr[3, 4] = (np.inf, np.nan)         # no query at all: outside
+    with np.errstate(invalid="ignore"):  # the (inf, nan) query
+        values, inside = gather_bilinear(field, qr, policy, np.float64)
+    assert values.dtype == np.float64
+    expect_inside = np.ones((4, 5), bool)
+    expect_inside[0, 0] = expect_inside[1, 2] = expect_inside[3, 4] = False
+    assert np.array_equal(inside, expect_inside)
+    s = field.samples.astype(np.float64)
+    for y in range(4):
+        for x in range(5):
+            if inside[y, x]:
+                want = _bilinear(field, *qr[y, x])[y, x]
+            elif policy == "zero":
+                want = np.zeros(3)
+            else:
+                want = {(0, 0): s[1, 0, 0, 0], (1, 2): s[g.nr - 1, 2, 1, 2], (3, 4): None}[(y, x)]
+            if want is not None:
+                np.testing.assert_allclose(values[y, x], want, rtol=F64, atol=0, err_msg=str((y, x)))
+    assert np.all(np.isfinite(values))
+
+
+def test_rgb_light_across_several_blocks_of_the_weighted_sum():
+    """An RGB light on an image of more than one block of BLOCK_VALUES, odd width: every
+    channel keeps its own weight in every block."""
+    from rif.core.relight import BLOCK_VALUES
+
+    rng = fresh_rng("blocks")
+    w, h = 97, 121  # 35211 values: three blocks, the last a partial one
+    assert w * h * 3 > 2 * BLOCK_VALUES
+    field = random_field(rng, nq=3, nr=3, w=w, h=h)
+    g = field.grid
+    light = PointLight((g.q[0] + 0.4 * g.dq, g.r[1] + 0.3 * g.dr, 0.0), [2.0, 0.5, 0.25])
+    out = relight(field, [light], dtype=np.float64).image
+    np.testing.assert_allclose(out, _bilinear(field, *light.position[:2]) * [2.0, 0.5, 0.25], rtol=F64)
+    out32 = relight(field, [light]).image
+    np.testing.assert_allclose(out32, out, rtol=8 * 2**-24, atol=0)  # a few float32 roundings
