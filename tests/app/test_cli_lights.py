@@ -117,3 +117,5 @@ def test_integer_vectors_are_taken_as_floats():
     assert sun.direction == (0.0, 0.6, -0.8) and sun.intensity.dtype == np.float64
     lamp = PointLight((1, 2, 0))
     assert lamp.position == (1.0, 2.0, 0.0) and lamp.on_plane
+    arr = PointLight(np.array([1, 2, -3]))  # an array is stored as a tuple of floats
+    assert isinstance(arr.position, tuple) and [type(x) for x in arr.position] == [float] * 3

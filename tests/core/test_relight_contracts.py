@@ -304,3 +304,44 @@ def test_rgb_light_across_several_blocks_of_the_weighted_sum():
     np.testing.assert_allclose(out, _bilinear(field, *light.position[:2]) * [2.0, 0.5, 0.25], rtol=F64)
     out32 = relight(field, [light]).image
     np.testing.assert_allclose(out32, out, rtol=8 * 2**-24, atol=0)  # a few float32 roundings
+
+
+def _clamped_pixel(field, sun, y, x):
+    """A directional light's value at one pixel whose q* lies beyond the grid, by hand:
+    the bilinear value at q* clamped to the grid, times |A q_c|^2 (its falloff), times E."""
+    cam = field.camera
+    ray = cam.R @ np.linalg.inv(cam.K) @ np.array([x, y, 1.0])
+    A = cam.C + float(field.depth[y, x]) * ray / np.linalg.norm(ray)
+    w = np.array(sun.direction)
+    qs = A + (-A[2] / w[2]) * w
+    (qa, qb), (ra, rb) = field.grid.q_range, field.grid.r_range
+    qc = np.array([min(max(qs[0], qa), qb), min(max(qs[1], ra), rb), 0.0])
+    return _bilinear(field, qc[0], qc[1])[y, x] * np.sum((qc - A) ** 2) * sun.intensity
+
+
+def test_clamp_reads_the_edge_with_the_edge_gain_and_zero_reads_nothing():
+    rng = fresh_rng("clamp-exact")
+    field = random_field(rng, nq=4, nr=4, w=6, h=5, depth=True)
+    sun = DirectionalLight((1.0, 0.4, -0.3), 0.8)  # low sun: every q* far beyond the grid
+    out = relight(field, [sun], dtype=np.float64)
+    assert out.coverage.all()
+    for y, x in ((0, 0), (2, 3), (4, 5)):
+        np.testing.assert_allclose(out.image[y, x], _clamped_pixel(field, sun, y, x), rtol=1e-9)
+    zero = relight(field, [sun], dtype=np.float64, policy="zero")
+    assert not zero.coverage.any() and not zero.image.any()
+
+
+def test_coverage_is_the_and_of_mask_depth_and_every_light():
+    rng = fresh_rng("coverage")
+    field = random_field(rng, nq=9, nr=7, w=10, h=8, depth=True, mask=True)
+    g = field.grid
+    seen = field.mask & np.isfinite(field.depth)
+    inside_on = PointLight((g.q[4], g.r[3], 0.0))
+    outside_on = PointLight((g.q0 - g.dq, g.r[3], 0.0))
+    near = PointLight((g.q0 + 4.2 * g.dq, g.r0 + 3.1 * g.dr, -0.05))  # q* inside for every pixel
+    far = PointLight((g.q0 - 50 * g.dq, g.r[3], -0.05))  # q* outside for every pixel
+    assert np.array_equal(relight(field, [inside_on]).coverage, field.mask)  # on-plane: the mask
+    assert np.array_equal(relight(field, [near]).coverage, seen)  # off-plane: mask and depth
+    for lights in ([outside_on, near], [near, outside_on], [far, near], [near, far]):
+        assert not relight(field, lights, policy="zero").coverage.any(), lights
+        assert np.array_equal(relight(field, lights, policy="clamp").coverage, seen), lights

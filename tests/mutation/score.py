@@ -2,9 +2,9 @@
 
 Usage: ``python -m tests.mutation.score [--json] [--baseline DIR]``, in the repository
 root after ``mutmut run``. ``--baseline DIR`` starts from the verdicts of an earlier run in
-``DIR`` (another checkout's root) and replaces them by this run's for every function this
-run checked: re-running only the earlier survivors after adding tests updates the score
-(a test added cannot revive a killed mutant). A mutant counts as killed when mutmut says "killed" or "timeout"
+``DIR`` (another checkout's root) and updates them by this run's (``merge``): re-running
+only the earlier survivors after adding tests updates the score (a test added cannot
+revive a killed mutant). A mutant counts as killed when mutmut says "killed" or "timeout"
 (an infinite loop is caught); "survived" and "no tests" count against the score.
 Survivors named in ``tests/mutation/equivalent.md`` (one line each, the mutant's
 name in backquotes, then the reason) are equivalent: they leave the denominator.
@@ -48,10 +48,14 @@ def function_of(mutant: str) -> str:
 
 
 def merge(baseline: dict[str, str], current: dict[str, str]) -> dict[str, str]:
-    """The baseline's verdicts, with every function the current run checked taken from it."""
-    rerun = {function_of(n) for n, s in current.items() if s != "not checked"}
-    merged = {n: s for n, s in baseline.items() if function_of(n) not in rerun}
-    merged.update({n: s for n, s in current.items() if function_of(n) in rerun})
+    """The baseline's verdicts updated by the current run's: a function whose every mutant
+    the current run checked is taken from it whole (its mutants may be renumbered); one it
+    checked in part (the baseline's survivors) is updated mutant by mutant."""
+    checked = {n for n, s in current.items() if s != "not checked"}
+    partial = {function_of(n) for n in current if n not in checked}
+    whole = {function_of(n) for n in checked} - partial
+    merged = {n: s for n, s in baseline.items() if function_of(n) not in whole}
+    merged.update({n: current[n] for n in checked})
     return merged
 
 
