@@ -31,6 +31,7 @@ screenshots: $(STAMP)
 MUTANTS ?= rif.core.relight* rif.core.lights* rif.core.field* rif.io.fieldfile* rif.core.layers* \
            rif.theory.sampling* rif.theory.offplane* rif.theory.brdf* rif.recover.depth*
 mutate: $(STAMP)
+	$(PY) -m pip install --quiet -e '.[mutation]'
 	RIF_NO_GL=1 nice -n 15 $(VENV)/bin/mutmut run --max-children 1 $(foreach m,$(MUTANTS),'$(m)') || true
 	$(PY) -m tests.mutation.score
 

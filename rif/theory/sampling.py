@@ -275,7 +275,7 @@ class BoundReport:
     def to_dict(self) -> dict:
         """The JSON figures (``None`` for a bound that does not exist or is infinite)."""
         start, rep = self.layers if self.layers is not None else (np.zeros(0), np.zeros(0))
-        end = np.append(start[1:], np.inf)
+        end = np.append(start[1:], np.inf) if start.size else start  # no table: no layers
         layers = [
             {"a_hat": float(s), "a_hat_rep": float(r), "a_hat_end": _finite(e),
              "z": float(s) / self._ahat_per_z(), "z_rep": float(r) / self._ahat_per_z(),
