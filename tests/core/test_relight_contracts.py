@@ -20,7 +20,7 @@ OUT = 1e3 * SNAP  # a step off the grid far beyond the snap to a sample
 
 
 def _bilinear(field, q, r):
-    """Float64 bilinear value at (q, r) inside the grid, from the DESIGN formula."""
+    """Float64 bilinear value at (q, r) inside the grid: the four samples around it, weighted."""
     g = field.grid
     fi, fj = (q - g.q0) / g.dq, (r - g.r0) / g.dr
     i0, j0 = min(int(np.floor(fi)), g.nq - 2), min(int(np.floor(fj)), g.nr - 2)

@@ -55,7 +55,7 @@ def _compare(gl, field, lights, depth, variant, precision, policy, renderer, cas
 
 def test_offplane_gl_matches_numpy_on_every_preset(gl_ctx):
     rng = fresh_rng("gl-offplane-presets")
-    renderer = gl_ctx.info["GL_RENDERER"] if gl_ctx is not None else None
+    renderer = gl_ctx.info["GL_RENDERER"]
     report = []
     for name, field in preset_fields():
         depths = _depths(field)
@@ -110,7 +110,7 @@ def _random_depth_field(rng, least: int = 2, pixels: int = 3) -> tuple[rif.Field
 @pytest.mark.parametrize("variant", VARIANTS)
 def test_offplane_gl_matches_numpy_on_random_fields(gl_ctx, variant, precision):
     rng = fresh_rng(f"gl-offplane-random-{variant}-{precision}")
-    renderer = gl_ctx.info["GL_RENDERER"] if gl_ctx is not None else None
+    renderer = gl_ctx.info["GL_RENDERER"]
     for _ in range(3):
         field, desc = _random_depth_field(rng)
         lights = random_offplane_lights(rng, field, int(rng.integers(1, 4)),
@@ -172,7 +172,7 @@ def test_changed_depth_or_light_changes_the_image(gl_ctx):
     rng = fresh_rng("gl-offplane-changes")
     _, field = next((n, f) for n, f in preset_fields() if n == "lambert-sphere")
     light = PointLight((0.2, -0.1, -0.9))
-    renderer = gl_ctx.info["GL_RENDERER"] if gl_ctx is not None else None
+    renderer = gl_ctx.info["GL_RENDERER"]
     with GLRelighter(field, ctx=gl_ctx) as gl:
         base = gl.relight([light])
         tol = gl_bound(field, [light], None, "hardware", "float", renderer, "clamp").tol.max()
@@ -188,7 +188,7 @@ def test_mixed_set_in_one_pass_is_the_sum_of_its_lights(gl_ctx):
     rng = fresh_rng("gl-offplane-mixed")
     field, _ = _random_depth_field(rng)
     lights = random_offplane_lights(rng, field, 2, 2, 2, between=True)
-    renderer = gl_ctx.info["GL_RENDERER"] if gl_ctx is not None else None
+    renderer = gl_ctx.info["GL_RENDERER"]
     with GLRelighter(field, ctx=gl_ctx, variant="exact") as gl:
         whole = gl.relight(lights)
         parts = [gl.relight([x]) for x in lights]
