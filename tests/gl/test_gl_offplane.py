@@ -284,7 +284,9 @@ def _numpy32_bound(field, lights, depth) -> np.ndarray:
 
 
 @pytest.mark.parametrize("backend", ["numpy", "gl"])
-def test_cli_relights_offplane_and_directional_lights(gl_ctx, tmp_path, capsys, backend):
+def test_cli_relights_offplane_and_directional_lights(request, tmp_path, capsys, backend):
+    # the numpy backend needs no GL: only the gl run asks for the session context
+    gl_ctx = request.getfixturevalue("gl_ctx") if backend == "gl" else None
     rng = fresh_rng(f"cli-relight-offplane-{backend}")
     _, field = next((n, f) for n, f in preset_fields() if n == "lambert-sphere")
     path = tmp_path / "field.exr"
@@ -298,7 +300,7 @@ def test_cli_relights_offplane_and_directional_lights(gl_ctx, tmp_path, capsys, 
             "--json"]
     depth_file = tmp_path / "depth.exr"
     _write_depth(depth_file, stored.depth * 1.05, "Z")
-    renderer = gl_ctx.info["GL_RENDERER"]
+    renderer = gl_ctx.info["GL_RENDERER"] if gl_ctx is not None else None
     cases = {"exact": (["--layers", "exact"], stored.depth),
              "auto": (["--layers", "auto"], layer_depth(stored, "auto")),
              "3": (["--layers", "3", "--brdf", "lambert:0.3"],
