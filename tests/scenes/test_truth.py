@@ -99,7 +99,10 @@ def test_exposure_is_zero_exactly_where_the_light_is_below_the_horizon():
     c = np.array([0.0, 0.0, 2.5])
     sc = _scene([Sphere(c, 0.9, 0)], [_lambert()], width=64, height=48)
     g = gbuffer(sc)
-    light = PointLight((rng.uniform(-2, 2), rng.uniform(-2, 2), rng.uniform(-1, 0)))
+    # At least 1 off the sphere's axis, so part of the visible cap faces away from the light
+    # (about 20 of 1044 pixels at the worst: offset 1, z = -1); nearer the axis it can be 3.
+    offset, angle = rng.uniform(1, 2), rng.uniform(0, 2 * np.pi)
+    light = PointLight((offset * np.cos(angle), offset * np.sin(angle), rng.uniform(-1, 0)))
     e = exposure(sc, g, [light])[..., 0]
     nl = np.einsum("hwk,hwk->hw", g.normal, np.array(light.position) - g.position)
     assert np.all(e[g.coverage & (nl <= 0)] == 0) and np.all(e[g.coverage & (nl > 1e-9)] > 0)
