@@ -50,5 +50,6 @@ def emit(args: argparse.Namespace, figures: dict, text: str) -> None:
 
 
 def progress_enabled(args: argparse.Namespace) -> bool:
-    """Progress bars go to stderr, only to a terminal, and never with --json."""
-    return sys.stderr.isatty() and not getattr(args, "json", False)
+    """Progress goes to stderr (``rif.progress``: a bar on a terminal, periodic lines
+    elsewhere), never with --json."""
+    return not getattr(args, "json", False)

@@ -20,8 +20,8 @@ with ``--out-dir DIR`` writes one image per light in one process (all or nothing
 folder: it is relit from its fitted basis.
 
 Backends: ``gl`` (3D textures + GLSL, the default when an OpenGL 3.3 context can be
-made) or ``numpy`` (the float64/float32 reference). PNG output is linear greylevels
-``255 * E / I_max`` unless ``--display srgb``.
+made) or ``numpy`` (the float64/float32 reference). PNG output is sRGB-encoded for
+viewing unless ``--display linear`` (greylevels ``255 * E / I_max``, for measurement).
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ from rif.io.fieldfile import read_field
 from rif.io.images import DISPLAYS, write_image
 from rif.core.lights import DirectionalLight, PointLight, needs_depth, needs_depth_message
 from rif.core.metrics import DEFAULT_TOLERANCE
-from rif.core.relight import POLICIES, NumpyRelighter
+from rif.core.relight import POLICIES, NumpyRelighter, outside_grid
 
 from ._common import add_json, add_lights, emit, lights_from
 from .relight_batch import add_batch_options, run_batch, wants_batch_or_fitted
@@ -84,7 +84,9 @@ def register(subparsers) -> None:
                         "scene the field was made from, else Lambertian rho = 1/pi)")
     p.add_argument("--tolerance", type=float, default=DEFAULT_TOLERANCE,
                    help="greylevels of off-plane error the auto layers allow (default 16)")
-    p.add_argument("--display", choices=DISPLAYS, default="linear", help="PNG encoding")
+    p.add_argument("--display", choices=DISPLAYS, default="srgb",
+                   help="PNG encoding: srgb (default, for viewing) or linear (greylevels "
+                        "255 E / I_max, the unit every error is measured in)")
     add_batch_options(p)
     add_json(p)
     p.set_defaults(func=run)
@@ -179,6 +181,28 @@ def _depth_for(args, field, lights) -> tuple[np.ndarray | LayeredDepth | None, d
     return chosen, figures
 
 
+def _outside_figures(field, lights, depth, policy: str) -> dict:
+    """How many pixels query the field outside its light grid, and a note saying so."""
+    mask = outside_grid(field, lights, depth)
+    pixels = int(mask.sum())
+    seen = int(mask.size if field.mask is None else field.mask.sum())
+    from rif.core.directional import grid_query
+
+    g = field.grid
+    (qa, qb), (ra, rb) = g.q_range, g.r_range
+    at = [grid_query(x, field.light_kind) for x in lights]
+    names = [p for p in at if p is not None and not (qa <= p[0] <= qb and ra <= p[1] <= rb)]
+    a, b = ("u", "v") if field.light_kind == "directional" else ("q", "r")
+    fate = ("read the grid's edge samples (--policy clamp)" if policy == "clamp"
+            else "are left unlit and uncovered (--policy zero)")
+    lead = (f"light(s) at {a}, {b} = {', '.join(f'({p:g}, {q:g})' for p, q in names)} lie "
+            "outside " if names else "the lights' queries fall outside ")
+    note = (f"{lead}the light grid {a} [{qa:g}, {qb:g}] x {b} [{ra:g}, {rb:g}]: {pixels} of "
+            f"{seen} pixels ({100 * pixels / max(seen, 1):.1f}%) {fate}")
+    return {"pixels": pixels, "fraction": pixels / max(seen, 1), "policy": policy,
+            "note": note if pixels else ""}
+
+
 def run(args) -> int:
     if wants_batch_or_fitted(args):
         return run_batch(args, _depth_for, make_relighter)
@@ -198,11 +222,15 @@ def run(args) -> int:
     figures = {"out": str(args.out), "backend": backend, "lights": len(lights),
                "light_kinds": kinds, "field_kind": field.light_kind, "coverage": covered,
                "max_exposure": float(relit.image.max()), "i_max": field.i_max, **depth_figures}
+    outside = _outside_figures(field, lights, depth, args.policy)
+    figures["outside_grid"] = outside
     layers = depth_figures["layers"]
     note = f", {layers['layers']} depth layers" if isinstance(layers, dict) else ""
     if not args.json:
         for text in depth_figures["notes"]:
             print(f"rif relight: note: {text}", file=sys.stderr)
+    if outside["pixels"]:
+        print(f"rif relight: note: {outside['note']}", file=sys.stderr)
     emit(args, figures, f"wrote {args.out} ({backend}, {len(lights)} light(s){note}, "
                         f"{100 * covered:.1f}% of pixels covered)")
     return 0

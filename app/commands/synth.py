@@ -18,6 +18,7 @@ With ``--codec dct|lowrank`` the field is written compressed (``.rifz``) within
 from __future__ import annotations
 
 import re
+import sys
 import time
 
 from rif.errors import InputError
@@ -96,9 +97,11 @@ def directional_scene(scene, gbuf, ranges):
 
 
 def grid_for(scene, spacing: str | None, tolerance: float, gbuf, light_kind: str = "point",
-             ranges: tuple | None = None) -> tuple[LightGrid, dict]:
+             ranges: tuple | None = None, bound: tuple[float, dict] | None = None
+             ) -> tuple[LightGrid, dict]:
     """The light grid a synth run uses, and how its spacing was chosen. A directional
-    field's grid spans ``ranges`` (its ``(u, v)`` extent) and defaults to ``auto``."""
+    field's grid spans ``ranges`` (its ``(u, v)`` extent) and defaults to ``auto``.
+    ``bound``: the 2D-safe ``scene_spacing`` already computed, reused by ``auto``."""
     if light_kind == "directional":
         spacing = "auto" if spacing is None else spacing
     else:
@@ -108,9 +111,12 @@ def grid_for(scene, spacing: str | None, tolerance: float, gbuf, light_kind: str
     if spacing in ("auto", "paper"):
         from rif.theory.sampling import scene_spacing
 
-        step, why = scene_spacing(scene, gbuf, tolerance=tolerance,
-                                  mode="2d" if spacing == "auto" else "paper",
-                                  light_kind=light_kind)
+        if spacing == "auto" and bound is not None:
+            step, why = bound
+        else:
+            step, why = scene_spacing(scene, gbuf, tolerance=tolerance,
+                                      mode="2d" if spacing == "auto" else "paper",
+                                      light_kind=light_kind)
     else:
         try:
             step = float(spacing)
@@ -123,11 +129,88 @@ def grid_for(scene, spacing: str | None, tolerance: float, gbuf, light_kind: str
     return grid, dict(why, spacing_rule=spacing, requested_spacing=step)
 
 
+# A grid this much coarser than the bound (relative) still counts as at the bound:
+# LightGrid.covering rounds the spacing down to fit the extent, so it is never coarser
+# by more than float rounding.
+BOUND_SLACK = 1e-9
+
+
+def sampling_check(grid: LightGrid, bound: float, tolerance: float, light_kind: str = "point"
+                   ) -> dict:
+    """Whether ``grid`` is sampled coarser than the 2D-safe ``bound``: JSON-ready figures,
+    with a ``warning`` sentence when it is (empty otherwise)."""
+    worst = max(grid.dq, grid.dr)
+    coarser = worst > bound * (1 + BOUND_SLACK)
+    a, b = ("du", "dv") if light_kind == "directional" else ("dq", "dr")
+    warning = (f"the light grid ({a} {grid.dq:.4g}, {b} {grid.dr:.4g}) is {worst / bound:.2f}x "
+               f"coarser than the 2D-safe sampling bound {bound:.4g} for {tolerance:g} "
+               "greylevels: novel lights may err by more than the tolerance; use --spacing "
+               "auto (or a spacing <= the bound)") if coarser else ""
+    return {"bound": bound, "bound_mode": "2d", "tolerance": tolerance, "dq": grid.dq,
+            "dr": grid.dr, "ratio": worst / bound, "coarser_than_bound": coarser,
+            "warning": warning}
+
+
 def run(args) -> int:
-    from rif.scenes.scene import gbuffer
+    import dataclasses
+
+    from rif.progress import ticking
     from rif.scenes.truth import synthesize
 
+    show = progress_enabled(args)
+    start = time.perf_counter()
     scene = load_with_resolution(args.scene, args.resolution)
+    with ticking("rif synth: scene and sampling bound", show):
+        scene, gbuf, grid, why, bound = _plan(args, scene)
+    if grid.count > 40000:
+        raise InputError(f"the grid would hold {grid.count} lights ({grid.nq}x{grid.nr}); "
+                         "give a larger --spacing or a smaller scene grid")
+    kind = args.light_kind
+    check = sampling_check(grid, bound[0], args.tolerance, kind)
+    if check["warning"]:
+        print(f"rif synth: warning: {check['warning']}", file=sys.stderr)
+    t_bound = time.perf_counter()
+    if args.backend == "gl":
+        from rif.gl.capture import synthesize_gl
+
+        field = synthesize_gl(scene, grid=grid, gbuf=gbuf, progress=show)
+    else:
+        field = synthesize(scene, grid=grid, precision=args.precision, gbuf=gbuf,
+                           progress=show, light_kind=kind)
+    t_render = time.perf_counter()
+    field = dataclasses.replace(field, meta={**field.meta, "sampling": check})
+    compression = None
+    with ticking(f"rif synth: writing {args.out}", show):
+        if args.codec is None:
+            write_field(args.out, field, precision=args.precision)
+        else:
+            compression = compress_and_write(field, args, args.out)
+    end = time.perf_counter()
+    seconds = end - start
+    figures = {"out": str(args.out), "scene": scene.name, "backend": args.backend,
+               "grid": {"q0": grid.q0, "dq": grid.dq, "nq": grid.nq,
+                        "r0": grid.r0, "dr": grid.dr, "nr": grid.nr},
+               "samples": grid.count, "seconds": seconds,
+               "stage_seconds": {"bound": t_bound - start, "render": t_render - t_bound,
+                                 "write": end - t_render},
+               "samples_per_second": grid.count / (t_render - t_bound)
+               if t_render > t_bound else None,
+               "precision": args.precision, "sampling": check, **why, "light_kind": kind,
+               "i_max": field.i_max, "compression": compression}
+    axes = ("du", "dv") if kind == "directional" else ("dq", "dr")
+    emit(args, figures, f"wrote {args.out}: {scene.name}, {grid.nq}x{grid.nr} {kind} lights "
+                        f"({axes[0]} {grid.dq:.4g}, {axes[1]} {grid.dr:.4g}), {scene.camera.width}x"
+                        f"{scene.camera.height}, {seconds:.1f} s"
+                        + (f"\n{describe(compression)}" if compression else ""))
+    return 0
+
+
+def _plan(args, scene):
+    """The scene (a directional field's I_max), its G-buffer, the grid, how its spacing
+    was chosen, and the 2D-safe bound ``(spacing, why)`` the grid is checked against."""
+    from rif.scenes.scene import gbuffer
+    from rif.theory.sampling import scene_spacing
+
     gbuf = gbuffer(scene)
     kind = args.light_kind
     if kind == "directional" and args.backend == "gl":
@@ -141,34 +224,6 @@ def run(args) -> int:
         scene = directional_scene(scene, gbuf, ranges)
     elif ranges is not None:
         raise InputError("--uv-range goes with --light-kind directional")
-    grid, why = grid_for(scene, args.spacing, args.tolerance, gbuf, kind, ranges)
-    if grid.count > 40000:
-        raise InputError(f"the grid would hold {grid.count} lights ({grid.nq}x{grid.nr}); "
-                         "give a larger --spacing or a smaller scene grid")
-    start = time.perf_counter()
-    if args.backend == "gl":
-        from rif.gl.capture import synthesize_gl
-
-        field = synthesize_gl(scene, grid=grid, gbuf=gbuf, progress=progress_enabled(args))
-    else:
-        field = synthesize(scene, grid=grid, precision=args.precision, gbuf=gbuf,
-                           progress=progress_enabled(args), light_kind=kind)
-    seconds = time.perf_counter() - start
-    compression = None
-    if args.codec is None:
-        write_field(args.out, field, precision=args.precision)
-    else:
-        compression = compress_and_write(field, args, args.out)
-    figures = {"out": str(args.out), "scene": scene.name, "backend": args.backend,
-               "grid": {"q0": grid.q0, "dq": grid.dq, "nq": grid.nq,
-                        "r0": grid.r0, "dr": grid.dr, "nr": grid.nr},
-               "samples": grid.count, "seconds": seconds,
-               "samples_per_second": grid.count / seconds if seconds > 0 else None,
-               "precision": args.precision, **why, "light_kind": kind, "i_max": field.i_max,
-               "compression": compression}
-    axes = ("du", "dv") if kind == "directional" else ("dq", "dr")
-    emit(args, figures, f"wrote {args.out}: {scene.name}, {grid.nq}x{grid.nr} {kind} lights "
-                        f"({axes[0]} {grid.dq:.4g}, {axes[1]} {grid.dr:.4g}), {scene.camera.width}x"
-                        f"{scene.camera.height}, {seconds:.1f} s"
-                        + (f"\n{describe(compression)}" if compression else ""))
-    return 0
+    bound = scene_spacing(scene, gbuf, tolerance=args.tolerance, mode="2d", light_kind=kind)
+    grid, why = grid_for(scene, args.spacing, args.tolerance, gbuf, kind, ranges, bound)
+    return scene, gbuf, grid, why, bound

@@ -18,7 +18,8 @@ def register(subparsers) -> None:
     add_lights(p)
     p.add_argument("-o", "--out", required=True, help="output image (.exr or .png)")
     add_resolution(p)
-    p.add_argument("--display", choices=DISPLAYS, default="linear", help="PNG encoding")
+    p.add_argument("--display", choices=DISPLAYS, default="srgb",
+                   help="PNG encoding: srgb (default, for viewing) or linear (greylevels)")
     add_json(p)
     p.set_defaults(func=run)
 

@@ -207,6 +207,35 @@ def cell_coordinates(grid: LightGrid, qr: np.ndarray):
     return i0, j0, fi - i0, fj - j0, inside
 
 
+def outside_grid(field: Field, lights: Sequence[Light], depth=None) -> np.ndarray:
+    """Pixels where some light's query falls outside the light grid, bool ``(H, W)``.
+
+    A light that needs no depth (an on-plane point light; a directional light on a
+    directional field) is queried at one grid point (``grid_query``), so it is outside
+    for every pixel or none; the others at each pixel's query (:func:`plane_query`, or
+    ``point_query`` on a directional field, from ``depth`` or the field's). Only pixels
+    the relight would light count: off the mask, without depth or with the light on the
+    far side of the surface point (``L_z >= A_z``) a pixel is not counted. Under
+    ``clamp`` these pixels read the edge samples; under ``zero`` they are uncovered.
+    """
+    g = field.grid
+    seen = np.ones(field.shape[:2], bool) if field.mask is None else field.mask.copy()
+    out = np.zeros(field.shape[:2], bool)
+    points = valid = None
+    query = point_query if field.light_kind == "directional" else plane_query
+    for light in lights:
+        where = grid_query(light, field.light_kind)
+        if where is not None:
+            if not cell_coordinates(g, np.array([[where]], np.float64))[4][0, 0]:
+                out |= seen
+            continue
+        if points is None:
+            points, valid = surface_points(field, depth)
+        qr, _, lit = query(points, light)
+        out |= seen & valid & lit & ~cell_coordinates(g, qr)[4]
+    return out
+
+
 def gather_bilinear(field: Field, qr: np.ndarray, policy: str, dtype: np.dtype, reader=None):
     """Per-pixel bilinear interpolation of the field at per-pixel qr points.
 

@@ -45,6 +45,7 @@ from rif.theory.brdf import BlinnPhong, Lafortune, Lambert, OrenNayar, Ward
 from rif.errors import InputError
 from rif.core.field import Field, LightGrid
 from rif.scenes.scene import GBuffer, Scene, gbuffer, load_scene
+from rif.progress import progress_bar
 from rif.scenes.truth import Surface, field_meta, surface, synthesize
 from rif.gl.passes import GLPass
 from rif.gl.programs import set_uniform, write_uniform
@@ -283,7 +284,7 @@ class GLCapture(GLPass):
                              f"{out.dtype} {out.shape}")
         if n == 0:
             return out
-        bar = _progress(n, progress)
+        bar = progress_bar(n, "synthesising (gl)", progress)
         chunk = self.lights_per_batch * self._limit  # lights one light texture holds
         try:
             with self.scope():
@@ -315,13 +316,6 @@ class GLCapture(GLPass):
         finally:
             for tex in lights:
                 tex.release()
-
-def _progress(total: int, enabled: bool):
-    if not enabled:
-        return None
-    from tqdm import tqdm
-
-    return tqdm(total=total, unit="light", desc="synthesising (gl)", leave=False)
 
 
 def synthesize_gl(scene: Scene, *, grid: LightGrid | None = None, gbuf: GBuffer | None = None,

@@ -15,7 +15,6 @@ segment to the surface point is blocked by any object contributes nothing).
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Iterable
 from dataclasses import dataclass
 
@@ -24,6 +23,7 @@ import numpy as np
 from rif.errors import InputError
 from rif.core.field import Field, LightGrid
 from rif.io.fieldfile import half_scale_log2
+from rif.progress import progress_bar
 from rif.core.lights import DirectionalLight, Light, PointLight, intensity_for_channels
 from rif.scenes.scene import GBuffer, Scene, cast, gbuffer
 
@@ -185,7 +185,7 @@ def render_grid(scene: Scene, surf: Surface, positions: np.ndarray, progress: bo
     ``light_kind="directional"``, unit-irradiance directional lights towards
     ``positions``), yielded per batch as ``(slice, float64 (B, P, C))``."""
     geometry = direction_geometry if light_kind == "directional" else point_geometry
-    bar = _progress(len(positions), progress)
+    bar = progress_bar(len(positions), "synthesising", progress)
     try:
         for sl in _batches(len(positions), surf.count):
             l, irr, dist = geometry(surf.position, positions[sl])
@@ -200,16 +200,8 @@ def render_grid(scene: Scene, surf: Surface, positions: np.ndarray, progress: bo
             bar.close()
 
 
-def _progress(total: int, enabled: bool):
-    if not (enabled and sys.stderr.isatty()):
-        return None
-    from tqdm import tqdm
-
-    return tqdm(total=total, unit="light", desc="synthesising", leave=False)
-
-
 def synthesize(scene: Scene, *, grid: LightGrid | None = None, precision: str = "float",
-               progress: bool = True, gbuf: GBuffer | None = None,
+               progress: bool = False, gbuf: GBuffer | None = None,
                light_kind: str = "point") -> Field:
     """Render every sample of the light grid (the scene's, or ``grid``) into a Field.
 

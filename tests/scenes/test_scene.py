@@ -18,7 +18,7 @@ from tests.helpers import fresh_rng
 ON_SURFACE = 1e-12  # |hit - surface| for closed-form shapes: a Newton-polished double
 HF_SURFACE = 1e-9  # |z - h(x, y)| at height-field hits (t bisected to 1e-12, slopes < 10)
 UNIT = 1e-12  # |norm - 1| of normalised double vectors
-PRESETS = ("coin", "glossy-blob", "lambert-sphere", "steel-plate", "stiff")
+PRESETS = ("coin", "glossy-blob", "glossy-blob-diffuse", "lambert-sphere", "steel-plate", "stiff")
 
 
 def _scene(objects, width=64, height=48, z0=-1.0, fov=45.0, materials=1) -> Scene:
