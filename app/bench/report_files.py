@@ -269,7 +269,7 @@ def _scatter(path: Path, rows: list[dict], x: str, xlabel: str, title: str, tole
               and r.get("p99") is not None]
         for r in ok:
             marker, colour = _style(r)
-            size = 14 + 10 * math.log2(r["lights"])
+            size = _marker_area(r["lights"])
             hollow = r["family"] != "rif" and r["backend"] == "gl"  # a baseline in GLSL
             ax.scatter(r[x] * scale, max(r["p99"], ERROR_FLOOR), marker=marker, s=size,
                        facecolors="none" if hollow else colour, edgecolors=colour, alpha=0.75,
@@ -297,7 +297,14 @@ def _scatter(path: Path, rows: list[dict], x: str, xlabel: str, title: str, tole
     plt.close(fig)
 
 
+def _marker_area(lights: int) -> float:
+    """Scatter marker area (points^2) of a configuration with ``lights`` per frame."""
+    return 14 + 10 * math.log2(lights)
+
+
 def _legend(ax, tolerance: float) -> None:
+    """The scatter's legend, right of ``ax`` (outside every panel: it never hides a point
+    or the Pareto front)."""
     from matplotlib.lines import Line2D
 
     handles = [Line2D([], [], ls="", marker=MARKERS["numpy"], color="k", label="NumPy"),
@@ -311,9 +318,11 @@ def _legend(ax, tolerance: float) -> None:
     handles += [Line2D([], [], ls="", marker="o", color=c, label=f"spacing {k}")
                 for k, c in SPACING_COLOURS.items()]
     handles += [Line2D([], [], color="k", lw=1, label="Pareto front"),
-                Line2D([], [], color="red", ls="--", lw=0.8, label=f"tolerance {tolerance:g}"),
-                Line2D([], [], ls="", marker="o", color="k", ms=3, label="size: lights/frame")]
-    ax.legend(handles=handles, fontsize=7, loc="best", framealpha=0.8)
+                Line2D([], [], color="red", ls="--", lw=0.8, label=f"tolerance {tolerance:g}")]
+    handles += [Line2D([], [], ls="", marker="o", color="grey", ms=math.sqrt(_marker_area(n)),
+                       label=f"{n} light{'s' if n > 1 else ''} per frame") for n in (1, 4, 16)]
+    ax.legend(handles=handles, fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0),
+              borderaxespad=0.0, framealpha=0.9)
 
 
 def plot_histograms(path: Path, rows: list[dict], edges: list[float], tolerance: float,
@@ -344,7 +353,7 @@ def plot_histograms(path: Path, rows: list[dict], edges: list[float], tolerance:
                   f"{edges[-2]:g}+, open)")
     ax.set_ylabel("pixels (all frames)")
     ax.set_title(title, fontsize=9)
-    ax.legend(fontsize=6.5)
+    ax.legend(fontsize=6.5, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
     fig.tight_layout()
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", bbox_inches="tight")

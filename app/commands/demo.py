@@ -1,7 +1,8 @@
 """``rif demo [--out DIR]``: the main job end to end on an embedded scene.
 
-Synthesises ``glossy-blob``'s field at the 2D-safe sampling bound, relights it under
-a few novel on-plane lights, compares each with the float64 ground truth, and
+Synthesises ``glossy-blob-diffuse``'s field (the glossy blob with a diffuse term, so
+its shape shows and not only its highlights) at the 2D-safe sampling bound, relights
+it under a few novel on-plane lights, compares each with the float64 ground truth, and
 writes PNGs (truth, relit, error map), an error histogram and ``report.md``.
 """
 
@@ -15,6 +16,7 @@ import numpy as np
 from rif.errors import InputError
 from rif.io.atomic import atomic_path
 from rif.io.images import write_image
+from rif.progress import ticking
 from rif.core.lights import PointLight
 from rif.core.metrics import compare, greylevel_error
 
@@ -27,7 +29,8 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("demo", help="synthesise, relight and check a scene end to end",
                               description=__doc__)
     p.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
-    p.add_argument("--scene", default="glossy-blob", help="preset or TOML (default glossy-blob)")
+    p.add_argument("--scene", default="glossy-blob-diffuse",
+                   help="preset or TOML (default glossy-blob-diffuse)")
     p.add_argument("--lights", type=int, default=4, help="number of novel lights (default 4)")
     p.add_argument("--tolerance", type=float, default=16.0, help="greylevels (default 16)")
     p.add_argument("--backend", choices=("gl", "numpy"), default=None,
@@ -49,9 +52,10 @@ def run(args) -> int:
         raise InputError(f"--out {out} exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    scene = load_scene(args.scene)
-    gbuf = gbuffer(scene)
-    grid, why = grid_for(scene, "auto", args.tolerance, gbuf)
+    with ticking("rif demo: scene and sampling bound", progress_enabled(args)):
+        scene = load_scene(args.scene)
+        gbuf = gbuffer(scene)
+        grid, why = grid_for(scene, "auto", args.tolerance, gbuf)
     t1 = time.perf_counter()
     field = synthesize(scene, grid=grid, gbuf=gbuf, progress=progress_enabled(args))
     t2 = time.perf_counter()

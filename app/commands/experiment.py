@@ -59,8 +59,7 @@ def run(args) -> int:
         res = {"offplane-fig11": ex.offplane_fig11(config, out=out, progress=progress)}
     else:
         res = ex.run_all(config, out=out, seed=args.seed, progress=progress)
-    figures = res if args.name == "all" else next(iter(res.values()))
-    emit(args, figures, tables(res))
+    emit(args, res, tables(res))  # --json: {NAME: figures}, one key per experiment run
     return 0
 
 

@@ -57,18 +57,18 @@ def _check(args) -> None:
 
 
 def _layers(field):
-    """The depth layers the depth mode shows: ``rif relight --layers auto``'s table
-    (``rif.core.layers.layer_table``: B0/B1 of the field's scene materials, or
-    Lambertian, at the default tolerance, over the field's own depth); None for a field
-    without depth or when no table can be made."""
-    from rif.core.layers import layer_table
+    """The depth layers the depth mode shows: exactly those of ``rif relight --layers auto``
+    (``rif.core.layers.layer_depth``, B0/B1 of the field's scene or Lambertian, 16
+    greylevels); None for a field without depth or when no table can be made (the mode
+    then shows plain depth)."""
+    from rif.core.layers import layer_depth
     from rif.errors import InputError
 
     if field.depth is None:
         return None
     try:
-        return layer_table(field, "auto")
-    except InputError:  # the mode then shows plain depth
+        return layer_depth(field, "auto")
+    except (InputError, ValueError):
         return None
 
 

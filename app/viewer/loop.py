@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import moderngl
+import numpy as np
 from imgui_bundle import imgui
 from PIL import Image
 
@@ -30,14 +31,14 @@ from rif.io.atomic import atomic_path
 from rif.core.lights import Light
 
 from . import script as scripting
-from .display import Display, depth_texels
+from .display import COVERAGE_CLASSES, Display, coverage_classes, depth_range, depth_texels
 from .imgui_renderer import ImguiRenderer
 from .input import Input
-from .mapping import PANEL_WIDTH, Layout, compute_layout, marker_pixel
-from .panel import PanelInfo, draw_panel
+from .mapping import PANEL_WIDTH, Layout, compute_layout, edge_marker, grid_view, light_pixel, marker_pixel
+from .panel import PanelInfo, col32, draw_panel
 from .reference import Reference
 from .source import RelitSource
-from .state import ActionError, ViewerState, light_state_from
+from .state import ActionError, LightState, ViewerState, auto_exposure_stops, light_state_from
 from .window import BACKGROUND, Window, create_imgui
 
 # Window input dropped while a script runs, so a replay does not depend on where the
@@ -65,7 +66,7 @@ class ViewerOptions:
     precision: str = "half"  # the display is 8-bit: half storage is 0.12 greylevel at 255
     variant: str = "auto"
     vsync: bool = True
-    layers: object = None  # rif.core.layers.LayerTable shown by the depth mode
+    layers: object = None  # rif.core.layers.LayeredDepth shown by the depth mode
 
 
 def default_window(field: Field) -> tuple[int, int]:
@@ -119,8 +120,9 @@ class Viewer:
             raise
         self.input = Input(self.state)
         layers = options.layers
-        self.info = PanelInfo(renderer=self.ctx.info["GL_RENDERER"], layers="" if layers is None
-                              else f"depth layers: {layers.count} ({layers.space})")
+        self.info = PanelInfo(renderer=self.ctx.info["GL_RENDERER"], depth_range=depth_range(field),
+                              layers=0 if layers is None else layers.count,
+                              sampling_warning=str(field.meta.get("sampling", {}).get("warning", "")))
         self.player = scripting.frames(options.steps) if options.steps else None
         self.frame = 0
         self.gl_errors: list[dict] = []
@@ -129,6 +131,7 @@ class Viewer:
         self.intervals: deque[float] = deque(maxlen=FPS_WINDOW)
         self._relit_key = None
         self._stats_key = None
+        self._coverage_key = None
         self._layout: Layout | None = None
 
     # -- events ------------------------------------------------------------------------
@@ -136,6 +139,13 @@ class Viewer:
         kind = event[0]
         if kind in ("move", "button", "scroll", "key", "char"):
             self.input.dispatch(event)
+        elif kind == "move_to":
+            at = self._window_point(event[1], event[2], event[3])
+            if at is None:
+                raise scripting.ScriptError(f"frame {self.frame}: qr point ({event[2]}, "
+                                            f"{event[3]}) has no window position in the "
+                                            f"{event[1]} (off the map, or behind the camera)")
+            self.input.dispatch(("move", *at))
         elif kind == "action":
             try:
                 self.state.apply(event[1], event[2])
@@ -167,6 +177,12 @@ class Viewer:
             except InputError as exc:  # keep showing the last image
                 s.message = str(exc)
             self._relit_key = key
+        if s.mode == "coverage" and key != self._coverage_key:
+            classes = coverage_classes(self.field, s.rif_lights(), s.policy)
+            self.display.set_coverage(classes)
+            counts = np.bincount(classes.ravel(), minlength=len(COVERAGE_CLASSES))
+            self.info.coverage = [int(n) for n in counts]
+            self._coverage_key = key
         src = self.source
         self.info.path = f"gl ({src.precision}, {src.variant})" if src.path == "gl" else "numpy"
         self.info.note = src.note
@@ -180,25 +196,85 @@ class Viewer:
             self.info.stats = self.reference.stats(self.source.read(), s.i_max, s.tolerance)
             self._stats_key = stats_key
 
+    def _requests(self, layout: Layout) -> Layout:
+        """Complete the actions that need the relit image or the layout; returns the
+        layout of the (possibly changed) view."""
+        s = self.state
+        if "auto_exposure" in s.requests:
+            relit = self.source.read()
+            s.set_exposure(auto_exposure_stops(relit.image, s.i_max, relit.coverage))
+        if "fit_grid" in s.requests and self.field.light_kind == "directional":
+            s.message = ("fit grid: a directional field's grid is of directions, and a drag "
+                         "over the image already reaches all of it")
+        elif "fit_grid" in s.requests:
+            s.view = grid_view(self.field.camera, self.field.grid, layout)
+        s.requests.clear()
+        return self._lay_out()
+
+    def _lay_out(self) -> Layout:
+        return compute_layout(self.window.window_size, self.window.framebuffer_size,
+                              self.display.size, view=self.state.view)
+
+    def _window_point(self, space: str, q: float, r: float) -> tuple[float, float] | None:
+        """Window coordinates of the qr point ``(q, r)`` in the panel's map (``map``) or on
+        the selected light's plane as the image area shows it (``plane``)."""
+        if space == "map":
+            return self.info.map_to_window(q, r)
+        light = self.state.selected_light()
+        z = light.position[2] if light is not None and light.kind == "point" else 0.0
+        at = light_pixel(self.field.camera, LightState("point", [q, r, z]))
+        return None if at is None else self.input.layout.image_to_window(*at)
+
+    def _grid_outline(self, dl, layout: Layout) -> None:
+        """The light grid's outline on the qr plane, as the camera sees it (dashed corners
+        of a drag's reach)."""
+        if self.field.light_kind == "directional":  # its grid is of directions, not on z = 0
+            return
+        g, cam = self.field.grid, self.field.camera
+        (qa, qb), (ra, rb) = g.q_range, g.r_range
+        corners = [(qa, ra), (qb, ra), (qb, rb), (qa, rb)]
+        pts = []
+        for q, r in corners:
+            at = light_pixel(cam, LightState("point", [q, r, 0.0]))
+            if at is None:
+                return
+            pts.append(imgui.ImVec2(*layout.image_to_window(*at)))
+        col = imgui.IM_COL32(120, 170, 255, 160)
+        for a, b in zip(pts, pts[1:] + pts[:1], strict=True):
+            dl.add_line(a, b, col, 1.0)
+        for p in pts:
+            dl.add_circle_filled(p, 3.0, col)
+
     def _markers(self, layout: Layout) -> None:
         if not self.state.markers or not layout.visible:
             return
         dl = imgui.get_background_draw_list()
-        x, y, w, h = layout.image_rect
+        x, y, w, h = layout.area_rect
         sx, sy = layout.fb_scale
         dl.push_clip_rect(imgui.ImVec2(x / sx, y / sy), imgui.ImVec2((x + w) / sx, (y + h) / sy))
+        self._grid_outline(dl, layout)
+        behind = []
         for k, light in enumerate(self.state.lights):
             at = marker_pixel(self.field, light)
-            if at is None:
+            if at is None:  # at or behind the camera's plane: no direction to point at
+                behind.append(f"light {k} (z = {light.position[2]:.3g}) is at or behind the "
+                              "camera: it has no marker")
                 continue
+            col = col32(light.colour)
             p = imgui.ImVec2(*layout.image_to_window(*at))
-            col = imgui.IM_COL32(*(int(255 * min(1.0, c)) for c in light.colour), 255)
+            edge = edge_marker(layout, (p.x, p.y))
+            if edge is not None:
+                _edge_arrow(dl, edge, col, k == self.state.selected)
+                continue
             dl.add_circle(p, 7.0, col, 0, 2.0)
             if light.kind == "directional":
                 dl.add_line(imgui.ImVec2(p.x - 5, p.y), imgui.ImVec2(p.x + 5, p.y), col)
                 dl.add_line(imgui.ImVec2(p.x, p.y - 5), imgui.ImVec2(p.x, p.y + 5), col)
             if k == self.state.selected:
                 dl.add_circle(p, 10.0, imgui.IM_COL32(255, 255, 255, 255), 0, 1.5)
+        for n, text in enumerate(behind):
+            dl.add_text(imgui.ImVec2(x / sx + 8, y / sy + 8 + 16 * n),
+                        imgui.IM_COL32(255, 140, 50, 255), text)
         dl.pop_clip_rect()
 
     def _draw(self, layout: Layout, dt: float) -> None:
@@ -237,15 +313,16 @@ class Viewer:
                 self.player = None
             events += scripted or []
         shots: list[str] = []
-        self._layout = layout = compute_layout(self.window.window_size,
-                                               self.window.framebuffer_size, self.display.size)
-        self.input.layout = layout
+        self.input.layout = self._lay_out()
         for event in events:
             self._handle(event, shots)
+            self.input.layout = self._lay_out()  # a zoom or pan event moves the image
         if self.window.minimised:
             time.sleep(MINIMISED_WAIT_S)
             return True
         self._update_images()
+        self._layout = layout = self._requests(self.input.layout)
+        self.input.layout = layout
         if self.reference is not None:
             self.info.bound, self.info.bound_note = self.reference.bound, self.reference.bound_note
         self._draw(layout, dt)
@@ -298,6 +375,10 @@ class Viewer:
             "framebuffer_size": list(self.window.framebuffer_size),
             "image_rect": list(lay.image_rect) if lay else None,
             "zoom": lay.zoom if lay else None,
+            "panel": {"content_height": self.info.content_height,
+                      "window_height": self.window.window_size[1],
+                      "tabs_fit": dict(self.info.tabs_fit),
+                      "map_frame": list(self.info.map_frame) if self.info.map_frame else None},
             "stats": self.info.stats.as_dict() if self.info.stats else None,
             "bound": self.reference.wait_bound(BOUND_WAIT_S) if self.reference else None,
             "bound_note": self.reference.bound_note if self.reference else "no --scene",
@@ -309,6 +390,17 @@ class Viewer:
         self.panel.release()
         imgui.destroy_context()
         self.window.close()
+
+
+def _edge_arrow(dl, edge, col, selected: bool) -> None:
+    """A triangle on the image area's border pointing at a light outside it."""
+    (x, y), (dx, dy) = edge
+    tip = imgui.ImVec2(x + 10 * dx, y + 10 * dy)
+    left = imgui.ImVec2(x - 6 * dy - 4 * dx, y + 6 * dx - 4 * dy)
+    right = imgui.ImVec2(x + 6 * dy - 4 * dx, y - 6 * dx - 4 * dy)
+    dl.add_triangle_filled(tip, left, right, col)
+    if selected:
+        dl.add_triangle(tip, left, right, imgui.IM_COL32(255, 255, 255, 255), 2.0)
 
 
 def run_viewer(field: Field, options: ViewerOptions) -> dict:

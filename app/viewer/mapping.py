@@ -1,9 +1,10 @@
 """Where things are: the window layout, and the cursor-to-light mapping.
 
 Layout: the panel is a fixed column on the right; the image is centred in the rest
-of the window at an integer zoom (nearest-neighbour, so every field pixel is a block
-of whole framebuffer pixels) or, when the window is smaller than the field, scaled
-down to fit. Coordinates are framebuffer pixels with the origin at the top left;
+of the window (the image area) at an integer zoom (so every field pixel is a block of
+whole framebuffer pixels) or, when the window is smaller than the field, scaled down
+to fit; the view's zoom and pan (``ViewerState.view``) scale and move it from there.
+Coordinates are framebuffer pixels with the origin at the top left;
 window (cursor) coordinates are multiplied by the framebuffer scale (HiDPI).
 
 Drag mapping: the selected point light goes to the point of its plane ``z = z_L``
@@ -52,7 +53,10 @@ class Layout:
     """The window's layout in framebuffer pixels (origin top left).
 
     ``image`` ``(x, y, zoom)``: the field's pixel ``(u, v)`` (centre at integer
-    coordinates) covers ``[x + u*zoom, x + (u+1)*zoom)`` across and likewise down.
+    coordinates) covers ``[x + u*zoom, x + (u+1)*zoom)`` across and likewise down. The
+    image may reach past the image area (zoomed in, panned): only its part inside the
+    area ``[0, panel_x) x [0, fb_height)`` is drawn. ``base_zoom`` is the fit zoom that a
+    view zoom of 1 shows.
     """
 
     fb_width: int
@@ -63,21 +67,41 @@ class Layout:
     y: float
     zoom: float
     panel_x: float
+    base_zoom: float = 1.0
 
     @property
     def visible(self) -> bool:
-        return self.zoom > 0 and self.fb_width > 0 and self.fb_height > 0
+        return self.zoom > 0 and self.fb_width > 0 and self.fb_height > 0 and \
+            self.clip_rect[2] > 0 and self.clip_rect[3] > 0
 
     @property
     def image_rect(self) -> tuple[int, int, int, int]:
-        """``(x, y, width, height)`` of the drawn image, framebuffer pixels, top left."""
+        """``(x, y, width, height)`` of the whole image, framebuffer pixels, top left."""
         w, h = self.image_size
         return (round(self.x), round(self.y), round(w * self.zoom), round(h * self.zoom))
 
-    def viewport(self) -> tuple[int, int, int, int]:
-        """The image rectangle as a GL viewport (origin bottom left)."""
+    @property
+    def area_rect(self) -> tuple[int, int, int, int]:
+        """``(x, y, width, height)`` of the image area left of the panel."""
+        return (0, 0, round(self.panel_x), self.fb_height)
+
+    @property
+    def clip_rect(self) -> tuple[int, int, int, int]:
+        """The drawn part of the image: its rectangle clipped to the image area."""
         x, y, w, h = self.image_rect
+        x0, y0 = max(x, 0), max(y, 0)
+        x1, y1 = min(x + w, round(self.panel_x)), min(y + h, self.fb_height)
+        return (x0, y0, max(0, x1 - x0), max(0, y1 - y0))
+
+    def viewport(self) -> tuple[int, int, int, int]:
+        """The drawn part of the image as a GL viewport (origin bottom left)."""
+        x, y, w, h = self.clip_rect
         return (x, self.fb_height - (y + h), w, h)
+
+    def gl_origin(self) -> tuple[float, float]:
+        """The image's bottom-left corner in GL framebuffer coordinates (may lie outside)."""
+        return (float(round(self.x)), float(self.fb_height - (round(self.y)
+                                                              + round(self.image_size[1] * self.zoom))))
 
     def window_to_image(self, x: float, y: float) -> tuple[float, float]:
         """Cursor (window units) -> field pixel coordinates ``(u, v)`` (centres integer)."""
@@ -91,22 +115,82 @@ class Layout:
     def over_image(self, x: float, y: float) -> bool:
         u, v = self.window_to_image(x, y)
         w, h = self.image_size
-        return self.visible and -0.5 <= u < w - 0.5 and -0.5 <= v < h - 0.5
+        return self.visible and -0.5 <= u < w - 0.5 and -0.5 <= v < h - 0.5 \
+            and self.over_area(x, y)
+
+    def over_area(self, x: float, y: float) -> bool:
+        """Whether the cursor (window units) is in the image area (left of the panel)."""
+        fx, fy = x * self.fb_scale[0], y * self.fb_scale[1]
+        return self.zoom > 0 and 0 <= fx < self.panel_x and 0 <= fy < self.fb_height
 
 
 def compute_layout(window_size: tuple[int, int], fb_size: tuple[int, int],
-                   image_size: tuple[int, int], panel_width: float = PANEL_WIDTH) -> Layout:
-    """Lay out the image left of the panel column: integer zoom, or shrink to fit."""
+                   image_size: tuple[int, int], panel_width: float = PANEL_WIDTH,
+                   view: tuple[float, float, float] = (1.0, 0.0, 0.0)) -> Layout:
+    """Lay out the image left of the panel column.
+
+    The fit zoom is an integer (>= 1) or, when the area is smaller than the field, the
+    shrink that fits; ``view`` ``(zoom, pan_u, pan_v)`` multiplies it and moves the field
+    point ``(w/2 + pan_u, h/2 + pan_v)`` (pixel-block units) to the area's centre.
+    """
     ww, wh = window_size
     fw, fh = fb_size
     scale = (fw / ww, fh / wh) if ww > 0 and wh > 0 else (1.0, 1.0)
     w, h = image_size
     area_w, area_h = fw - panel_width * scale[0], fh
     fit = min(area_w / w, area_h / h) if area_w > 0 and area_h > 0 else 0.0
-    zoom = float(math.floor(fit)) if fit >= 1 else fit
-    x = math.floor((area_w - w * zoom) / 2) if zoom > 0 else 0.0
-    y = math.floor((area_h - h * zoom) / 2) if zoom > 0 else 0.0
-    return Layout(fw, fh, scale, (w, h), float(x), float(y), zoom, max(0.0, area_w))
+    base = float(math.floor(fit)) if fit >= 1 else fit
+    zoom = base * view[0]
+    x = math.floor(area_w / 2 - (w / 2 + view[1]) * zoom) if zoom > 0 else 0.0
+    y = math.floor(area_h / 2 - (h / 2 + view[2]) * zoom) if zoom > 0 else 0.0
+    return Layout(fw, fh, scale, (w, h), float(x), float(y), zoom, max(0.0, area_w), base)
+
+
+def zoom_about(layout: Layout, view: tuple[float, float, float], factor: float,
+               x: float, y: float) -> tuple[float, float, float]:
+    """The view zoomed by ``factor`` about the cursor ``(x, y)`` (window units): the field
+    point under the cursor stays under it."""
+    w, h = layout.image_size
+    fx, fy = x * layout.fb_scale[0], y * layout.fb_scale[1]
+    s = ((fx - layout.x) / layout.zoom, (fy - layout.y) / layout.zoom)
+    zoom = view[0] * factor
+    new = layout.base_zoom * zoom
+    cx, cy = layout.panel_x / 2, layout.fb_height / 2
+    return (zoom, s[0] - w / 2 - (fx - cx) / new, s[1] - h / 2 - (fy - cy) / new)
+
+
+def grid_view(camera: Camera, grid, layout: Layout, margin: float = 0.05
+              ) -> tuple[float, float, float]:
+    """The view ``(zoom, pan_u, pan_v)`` that shows the whole light grid (its corners
+    projected through the camera, on the qr plane) and the image, ``margin`` inside the
+    area: every grid point is then under the image area, so a drag reaches it."""
+    (qa, qb), (ra, rb) = grid.q_range, grid.r_range
+    w, h = layout.image_size
+    corners = [camera.project(np.array([q, r, 0.0])) for q in (qa, qb) for r in (ra, rb)]
+    us = [float(c[0]) + 0.5 for c in corners] + [0.0, float(w)]
+    vs = [float(c[1]) + 0.5 for c in corners] + [0.0, float(h)]
+    span_u, span_v = max(us) - min(us), max(vs) - min(vs)
+    fit = (1 - 2 * margin) * min(layout.panel_x / span_u, layout.fb_height / span_v)
+    zoom = fit / layout.base_zoom
+    return (zoom, 0.5 * (min(us) + max(us)) - w / 2, 0.5 * (min(vs) + max(vs)) - h / 2)
+
+
+def edge_marker(layout: Layout, at: tuple[float, float], inset: float = 14.0
+                ) -> tuple[tuple[float, float], tuple[float, float]] | None:
+    """For a light whose marker ``at`` (window units) lies outside the image area: the
+    point ``inset`` inside the area's border on the line from the area's centre towards
+    it, and the unit direction towards it; None when the marker is inside the area."""
+    sx, sy = layout.fb_scale
+    w, h = layout.panel_x / sx, layout.fb_height / sy
+    if 0 <= at[0] < w and 0 <= at[1] < h:
+        return None
+    cx, cy = w / 2, h / 2
+    dx, dy = at[0] - cx, at[1] - cy
+    n = math.hypot(dx, dy)
+    if not n > 0 or w <= 2 * inset or h <= 2 * inset:
+        return None
+    t = min((cx - inset) / abs(dx) if dx else math.inf, (cy - inset) / abs(dy) if dy else math.inf)
+    return (cx + t * dx, cy + t * dy), (dx / n, dy / n)
 
 
 def pixel_ray(camera: Camera, u: float, v: float) -> np.ndarray:

@@ -13,7 +13,9 @@ Steps (``x``, ``y`` are window coordinates, origin top left; ``button`` 0 is lef
     {"type": "release", "button": 0}
     {"type": "click", "x": 120, "y": 80}                      # press + release: 2 frames
     {"type": "drag", "from": [10, 10], "to": [90, 40], "steps": 10, "mods": ["shift"]}
-    {"type": "scroll", "dy": 1, "x": 120, "y": 80}            # dy > 0: wheel up
+    {"type": "drag", "space": "map", "from": [0, 0], "to": [2, -2]}  # qr points, in the map
+    {"type": "drag", "space": "plane", "from": [0, 0], "to": [2, -2]}  # qr points, on the image
+    {"type": "scroll", "dy": 1, "x": 120, "y": 80}            # dy > 0: wheel up; "mods"
     {"type": "key", "key": "DELETE", "mods": []}              # a glfw KEY_ name
     {"type": "action", "name": "set_mode", "args": {"mode": "error"}}
     {"type": "screenshot", "name": "relit.png"}               # under --screenshot-dir
@@ -22,6 +24,13 @@ Steps (``x``, ``y`` are window coordinates, origin top left; ``button`` 0 is lef
     {"type": "iconify"}  {"type": "restore"}  {"type": "close"}
     {"type": "wait", "frames": 30}
     {"type": "repeat", "count": 100, "steps": [...]}
+
+A drag's ``space`` says what ``from`` and ``to`` are: ``window`` (the default) window
+coordinates; ``map`` qr points, where the panel's qr map draws them (last frame);
+``plane`` qr points on the selected light's plane ``z = z_L`` where the camera sees
+them in the image area. Either way the viewer receives ordinary pointer events at
+those window coordinates (resolved when the step runs), so the drag goes through the
+same input path as a person's.
 
 Actions are the names in ``app.viewer.state.ACTIONS`` with their keyword arguments.
 """
@@ -42,7 +51,7 @@ MODIFIERS = ("shift", "ctrl", "alt", "super")
 STEP_KEYS = {
     "move": {"x", "y"}, "press": {"button", "x", "y", "mods"},
     "release": {"button", "x", "y", "mods"}, "click": {"button", "x", "y", "mods"},
-    "drag": {"from", "to", "steps", "button", "mods"}, "scroll": {"dx", "dy", "x", "y"},
+    "drag": {"from", "to", "steps", "button", "mods", "space"}, "scroll": {"dx", "dy", "x", "y", "mods"},
     "key": {"key", "mods"}, "action": {"name", "args"}, "screenshot": {"name"},
     "probe": {"label"}, "resize": {"width", "height"}, "iconify": set(), "restore": set(),
     "close": set(), "wait": {"frames"}, "repeat": {"count", "steps"},
@@ -51,6 +60,7 @@ REQUIRED = {"move": {"x", "y"}, "drag": {"from", "to"}, "key": {"key"}, "action"
             "resize": {"width", "height"}, "wait": {"frames"}, "repeat": {"count", "steps"},
             "click": {"x", "y"}}
 MAX_DEPTH = 8  # nested repeats
+SPACES = ("window", "map", "plane")  # what a drag's from/to are
 
 
 class ScriptError(InputError):
@@ -111,6 +121,8 @@ def _check_values(step: dict, at: str) -> None:
             v = step[key]
             if not (isinstance(v, int) and not isinstance(v, bool) and v >= lo):
                 raise ScriptError(f"{at}: {key} must be an integer >= {lo}, not {v!r}")
+    if step.get("space", "window") not in SPACES:
+        raise ScriptError(f"{at}: space must be one of {SPACES}, not {step['space']!r}")
     bad = [m for m in step.get("mods", []) if m not in MODIFIERS]
     if bad:
         raise ScriptError(f"{at}: modifiers must be among {MODIFIERS}, not {bad}")
@@ -145,8 +157,9 @@ def key_code(name: str) -> int | None:
 def frames(steps: list[dict]) -> Iterator[list[tuple]]:
     """The events of each frame, one list per frame, lazily (repeats are not unrolled).
 
-    Events: ``("move", x, y)``, ``("button", b, pressed, mods)``, ``("scroll", dx, dy)``,
-    ``("key", code, pressed, mods)``, ``("action", name, args)``, ``("screenshot", name)``,
+    Events: ``("move", x, y)``, ``("move_to", space, q, r)`` (a drag in qr), ``("button", b, pressed, mods)``,
+    ``("scroll", dx, dy, mods)``, ``("key", code, pressed, mods)``, ``("action", name, args)``,
+    ``("screenshot", name)``,
     ``("probe", label)``, ``("resize", w, h)``, ``("iconify",)``, ``("restore",)``,
     ``("close",)``.
     """
@@ -168,12 +181,17 @@ def _step_frames(step: dict) -> Iterator[list[tuple]]:
         yield [("button", button, False, mods)]
     elif kind == "drag":
         (x0, y0), (x1, y1), n = step["from"], step["to"], step.get("steps", 10)
-        yield [("move", x0, y0), ("button", button, True, mods)]
+        space = step.get("space", "window")
+
+        def move(x, y):
+            return ("move", x, y) if space == "window" else ("move_to", space, x, y)
+
+        yield [move(x0, y0), ("button", button, True, mods)]
         for k in range(1, n + 1):
-            yield [("move", x0 + (x1 - x0) * k / n, y0 + (y1 - y0) * k / n)]
+            yield [move(x0 + (x1 - x0) * k / n, y0 + (y1 - y0) * k / n)]
         yield [("button", button, False, mods)]
     elif kind == "scroll":
-        yield [*at, ("scroll", step.get("dx", 0.0), step.get("dy", 0.0))]
+        yield [*at, ("scroll", step.get("dx", 0.0), step.get("dy", 0.0), mods)]
     elif kind == "key":
         code = key_code(step["key"])
         yield [("key", code, True, mods), ("key", code, False, mods)]

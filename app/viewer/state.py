@@ -23,6 +23,14 @@ from rif.core.lights import DirectionalLight, Light, PointLight, light_needs_dep
 DISPLAY_MODES = ("relit", "truth", "error", "coverage", "depth")
 LIGHT_KINDS = ("point", "directional")
 POLICIES = ("clamp", "zero")
+PANEL_TABS = ("lights", "display", "error", "sampling")
+REQUESTS = ("auto_exposure", "fit_grid")  # actions the frame loop completes (they need GL
+# or the layout): the relit image's exposure, the view that shows the whole grid
+VIEW_ZOOM_RANGE = (1 / 32, 64.0)  # the view's zoom, times the fit zoom
+EXPOSURE_RANGE = (-10.0, 10.0)  # stops
+# Auto exposure maps this percentile of the covered, lit pixels' exposure to AUTO_TARGET
+# of full scale: a few highlights may clip, the shape fills the 8-bit range.
+AUTO_PERCENTILE, AUTO_TARGET = 99.0, 0.9
 MAX_LIGHTS = 64  # the panel stays usable; the GL relighter itself batches 256 per draw
 # A directional light must come from the camera's side (w_z < 0); widgets that edit the
 # direction keep it this far from the horizon instead of refusing each keystroke.
@@ -82,9 +90,10 @@ def light_state_from(light: Light) -> LightState:
 class ViewerState:
     """The viewer's editable state; see :data:`ACTIONS` for the ways to change it.
 
-    ``exposure`` is in stops: a pixel shows greylevel ``255 * E * 2**exposure / i_max``.
-    ``tolerance`` (greylevels) colours the error map. ``markers`` draws the lights over
-    the image.
+    ``exposure`` is in stops: a pixel shows greylevel ``255 * E * 2**exposure / i_max``,
+    sRGB-encoded unless ``srgb`` is off (linear greylevels, for measuring). ``tolerance``
+    (greylevels) colours the error map. ``markers`` draws the lights over the image.
+    ``view`` zooms (a factor of the fit zoom) and pans (field pixels) the image.
     """
 
     field: Field
@@ -93,11 +102,15 @@ class ViewerState:
     mode: str = "relit"
     exposure: float = 0.0
     i_max: float = 1.0
-    srgb: bool = False
+    srgb: bool = True
     tolerance: float = 16.0
     policy: str = "clamp"
     markers: bool = True
     has_truth: bool = False
+    view: tuple[float, float, float] = (1.0, 0.0, 0.0)  # zoom (x the fit zoom), pan u, v
+    smooth: bool = False  # magnification: False nearest (blocks), True bilinear
+    panel_tab: str = "lights"
+    requests: set[str] = dc_field(default_factory=set)
     version: int = 0
     close_requested: bool = False
     message: str = ""
@@ -225,7 +238,53 @@ class ViewerState:
         self.mode = mode
 
     def set_exposure(self, stops: float) -> None:
-        self.exposure = _finite(stops, "exposure")
+        self.exposure = min(max(_finite(stops, "exposure"), EXPOSURE_RANGE[0]), EXPOSURE_RANGE[1])
+
+    def auto_exposure(self) -> None:
+        """Set the exposure from the relit image (done by the frame loop, which has it)."""
+        self.requests.add("auto_exposure")
+
+    def nudge_light(self, dq: float = 0.0, dr: float = 0.0, dz: float = 0.0) -> None:
+        """Move the selected point light by ``(dq, dr, dz)`` grid steps (:meth:`step`)."""
+        light = self.lights[self._index(None)]
+        if light.kind != "point":
+            raise ActionError("nudges move point lights; drag a directional light, or edit "
+                              "its direction in the panel")
+        s = self.step()
+        q, r, z = light.position
+        self.set_light(None, position=[q + _finite(dq, "dq") * s, r + _finite(dr, "dr") * s,
+                                       z + _finite(dz, "dz") * s])
+
+    def set_view(self, zoom: float | None = None, pan=None) -> None:
+        """Zoom (a factor of the fit zoom) and pan (field pixels ``[u, v]``) the image."""
+        z = self.view[0] if zoom is None else _finite(zoom, "zoom")
+        if not VIEW_ZOOM_RANGE[0] <= z <= VIEW_ZOOM_RANGE[1]:
+            raise ActionError(f"zoom must be in {VIEW_ZOOM_RANGE[0]:g}..{VIEW_ZOOM_RANGE[1]:g} "
+                              f"(times the fit zoom), not {zoom}")
+        if pan is None:
+            pu, pv = self.view[1:]
+        else:
+            try:
+                pu, pv = (_finite(x, "pan") for x in pan)
+            except (TypeError, ValueError):
+                raise ActionError(f"pan must be [u, v] field pixels, not {pan!r}") from None
+        self.view = (z, pu, pv)
+
+    def reset_view(self) -> None:
+        self.view = (1.0, 0.0, 0.0)
+
+    def fit_grid(self) -> None:
+        """Zoom out until the whole light grid lies under the image area (done by the
+        frame loop, which knows the area)."""
+        self.requests.add("fit_grid")
+
+    def set_smooth(self, on: bool) -> None:
+        self.smooth = bool(on)
+
+    def set_panel_tab(self, tab: str) -> None:
+        if tab not in PANEL_TABS:
+            raise ActionError(f"panel tab must be one of {PANEL_TABS}, not {tab!r}")
+        self.panel_tab = tab
 
     def set_i_max(self, value: float) -> None:
         v = _finite(value, "I_max")
@@ -266,14 +325,30 @@ class ViewerState:
     def summary(self) -> dict:
         return {"lights": [x.as_dict() for x in self.lights], "selected": self.selected,
                 "mode": self.mode, "exposure": self.exposure, "i_max": self.i_max,
-                "srgb": self.srgb, "tolerance": self.tolerance, "policy": self.policy}
+                "srgb": self.srgb, "tolerance": self.tolerance, "policy": self.policy,
+                "view": list(self.view), "smooth": self.smooth, "panel_tab": self.panel_tab}
 
 
 ACTIONS = (
     "add_light", "remove_light", "select_light", "set_light", "move_light", "move_light_z",
-    "set_mode", "set_exposure", "set_i_max", "set_srgb", "set_tolerance", "set_policy",
-    "set_markers", "close",
+    "nudge_light", "set_mode", "set_exposure", "auto_exposure", "set_i_max", "set_srgb",
+    "set_tolerance", "set_policy", "set_markers", "set_view", "reset_view", "fit_grid",
+    "set_smooth", "set_panel_tab", "close",
 )
+
+
+def auto_exposure_stops(image: np.ndarray, i_max: float, covered: np.ndarray | None = None,
+                        percentile: float = AUTO_PERCENTILE, target: float = AUTO_TARGET) -> float:
+    """The exposure (stops) that maps the ``percentile`` of the lit pixels' exposure
+    (max over channels of ``image`` ``(H, W, C)``, over ``covered`` pixels with ``E > 0``)
+    to ``target`` of full scale, within :data:`EXPOSURE_RANGE`; 0 for a black image."""
+    e = np.asarray(image, np.float64).max(axis=-1)
+    keep = e > 0 if covered is None else (e > 0) & covered
+    if not keep.any():
+        return 0.0
+    level = float(np.percentile(e[keep], percentile))
+    stops = math.log2(target * i_max / level)
+    return min(max(stops, EXPOSURE_RANGE[0]), EXPOSURE_RANGE[1])
 
 
 def _vector(value, name: str) -> list[float]:

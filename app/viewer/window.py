@@ -29,6 +29,15 @@ def _glfw_error() -> str:
     return text.decode(errors="replace") if isinstance(text, bytes) else str(text)
 
 
+def _held_mods(window) -> tuple[str, ...]:
+    """The modifiers held now (a scroll event carries none of its own)."""
+    keys = {"shift": (glfw.KEY_LEFT_SHIFT, glfw.KEY_RIGHT_SHIFT),
+            "ctrl": (glfw.KEY_LEFT_CONTROL, glfw.KEY_RIGHT_CONTROL),
+            "alt": (glfw.KEY_LEFT_ALT, glfw.KEY_RIGHT_ALT)}
+    return tuple(name for name, codes in keys.items()
+                 if any(glfw.get_key(window, c) == glfw.PRESS for c in codes))
+
+
 def _mods(bits: int) -> tuple[str, ...]:
     return tuple(name for name, bit in MOD_BITS if bits & bit)
 
@@ -75,7 +84,7 @@ class Window:
         glfw.set_cursor_pos_callback(h, lambda _w, x, y: push(("move", x, y)))
         glfw.set_mouse_button_callback(
             h, lambda _w, b, action, mods: push(("button", b, action == glfw.PRESS, _mods(mods))))
-        glfw.set_scroll_callback(h, lambda _w, dx, dy: push(("scroll", dx, dy)))
+        glfw.set_scroll_callback(h, lambda w, dx, dy: push(("scroll", dx, dy, _held_mods(w))))
         glfw.set_key_callback(
             h, lambda _w, key, _sc, action, mods: push(
                 ("key", key, action != glfw.RELEASE, _mods(mods))) if key >= 0 else None)

@@ -116,6 +116,7 @@ def test_screenshot_matches_the_headless_render(display, gl_ctx, tmp_path):
                   for _ in range(2))
     steps = [
         {"type": "action", "name": "set_markers", "args": {"on": False}},
+        {"type": "action", "name": "set_srgb", "args": {"on": False}},  # linear: greylevels
         {"type": "action", "name": "set_light",
          "args": {"position": [q1, r1, 0.0], "intensity": power}},
         {"type": "screenshot", "name": "one.png"},
@@ -276,6 +277,7 @@ def test_resize_minimise_and_restore_keep_the_image_right(display, gl_ctx, tmp_p
     big = (760, 560)
     steps = [
         {"type": "action", "name": "set_markers", "args": {"on": False}},
+        {"type": "action", "name": "set_srgb", "args": {"on": False}},  # linear: greylevels
         {"type": "action", "name": "move_light", "args": {"q": q, "r": r}},
         {"type": "resize", "width": big[0], "height": big[1]},
         {"type": "wait", "frames": 10},
@@ -342,6 +344,7 @@ def test_error_mode_against_ground_truth(display, gl_ctx, tmp_path):
     tol = float(rng.uniform(0.5, 3.0))
     steps = [
         {"type": "action", "name": "set_markers", "args": {"on": False}},
+        {"type": "action", "name": "set_srgb", "args": {"on": False}},  # linear: greylevels
         {"type": "action", "name": "move_light", "args": {"q": q, "r": r}},
         {"type": "action", "name": "set_tolerance", "args": {"greylevels": tol}},
         {"type": "action", "name": "set_mode", "args": {"mode": "error"}},
@@ -417,6 +420,7 @@ def test_off_plane_and_directional_lights_match_the_numpy_reference(display, tmp
     z = float(rng.uniform(-0.4, -0.05))  # between the camera (z0 = -0.5) and the plane
     w = (float(rng.uniform(-0.3, 0.3)), float(rng.uniform(-0.3, 0.3)), -1.0)
     steps = [{"type": "action", "name": "set_markers", "args": {"on": False}},
+             {"type": "action", "name": "set_srgb", "args": {"on": False}},
              {"type": "screenshot", "name": "off.png"}, {"type": "close"}]
     rc, summary, err = run_view(display, tmp_path / "f.exr", steps, tmp_path,
                                 f"--light={q},{r},{z}:0.7",
@@ -429,3 +433,60 @@ def test_off_plane_and_directional_lights_match_the_numpy_reference(display, tmp
     want = to_display(relight(field, lights).image, field.i_max)
     assert want.std() > 10, "the reference image is nearly flat: the test could not fail"
     assert_matches(image_region(shot(tmp_path, "off.png"), summary), want, "off-plane")
+
+
+def test_every_grid_corner_is_reached_through_the_map_and_the_image(display, tmp_path):
+    """The light grid reaches far past the image (a +-2 grid, a footprint of about +-0.4):
+    drags through the panel's qr map and, zoomed out to the whole grid, through the image
+    area put the light on every corner; ctrl+wheel zooms about the cursor; every panel
+    tab fits the default 1140x640 window."""
+    from rif.scenes.scene import load_scene
+    from rif.scenes.truth import synthesize
+
+    rng = fresh_rng("viewer-corners")
+    scene = load_scene("lambert-sphere").with_resolution(32, 24)
+    grid = rif.LightGrid.covering(scene.grid.q_range, scene.grid.r_range, 0.5)
+    field = synthesize(scene, grid=grid)
+    write_field(tmp_path / "f.exr", field)
+    (qa, qb), (ra, rb) = grid.q_range, grid.r_range
+    corners = {"tl": (qa, ra), "tr": (qb, ra), "br": (qb, rb), "bl": (qa, rb)}
+    order = list(corners)
+    rng.shuffle(order)
+    window = (1140, 640)
+    steps, start = [{"type": "wait", "frames": 1}], [0.0, 0.0]  # the map is drawn once
+    for name in order:
+        steps += [{"type": "drag", "space": "map", "from": start, "to": list(corners[name]),
+                   "steps": 4}, {"type": "probe", "label": f"map-{name}"}]
+        start = list(corners[name])
+    steps += [{"type": "action", "name": "fit_grid"}, {"type": "wait", "frames": 2}]
+    for name in order:
+        steps += [{"type": "drag", "space": "plane", "from": start, "to": list(corners[name]),
+                   "steps": 4}, {"type": "probe", "label": f"image-{name}"}]
+        start = list(corners[name])
+    lay = compute_layout(window, window, (32, 24))
+    cursor = [float(rng.uniform(50, lay.panel_x - 50)), float(rng.uniform(50, 590))]
+    notches = int(rng.integers(1, 6))
+    steps += [{"type": "action", "name": "reset_view"},
+              {"type": "scroll", "dy": notches, "x": cursor[0], "y": cursor[1], "mods": ["ctrl"]}]
+    for tab in ("lights", "display", "error", "sampling"):
+        steps += [{"type": "action", "name": "set_panel_tab", "args": {"tab": tab}},
+                  {"type": "action", "name": "set_mode", "args": {"mode": "error"}},
+                  {"type": "wait", "frames": 2}]
+    steps.append({"type": "close"})
+    rc, summary, err = run_view(display, tmp_path / "f.exr", steps, tmp_path, "--scene",
+                                "lambert-sphere", "--width", "1140", "--height", "640")
+    assert rc == 0 and summary["gl_errors"] == 0, err
+    probes = {p["label"]: p["lights"][0]["position"] for p in summary["probes"]}
+    map_pixel = 1.0 / summary["panel"]["map_frame"][2]  # ImGui floors the pointer
+    for name, (q, r) in corners.items():
+        np.testing.assert_allclose(probes[f"image-{name}"][:2], (q, r), atol=1e-9)
+        np.testing.assert_allclose(probes[f"map-{name}"][:2], (q, r), atol=map_pixel + 1e-9)
+    zoom = 2 ** (notches / 4)
+    assert summary["state"]["view"][0] == pytest.approx(zoom)
+    after = compute_layout(window, window, (32, 24), view=tuple(summary["state"]["view"]))
+    assert summary["image_rect"] == list(after.image_rect)
+    u0 = ((cursor[0] - lay.x) / lay.zoom, (cursor[1] - lay.y) / lay.zoom)
+    u1 = ((cursor[0] - after.x) / after.zoom, (cursor[1] - after.y) / after.zoom)
+    np.testing.assert_allclose(u1, u0, atol=1 / after.zoom + 1e-9)  # the corner is floored
+    assert summary["panel"]["tabs_fit"] == {"lights": True, "display": True, "error": True,
+                                            "sampling": True}, summary["panel"]

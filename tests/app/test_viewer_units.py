@@ -17,9 +17,11 @@ import pytest
 import rif
 from app.cli import main
 from app.viewer import script as scripting
-from app.viewer.display import error_colour
-from app.viewer.mapping import compute_layout, direction_under, light_pixel, plane_point
-from app.viewer.state import ActionError, LightState, ViewerState
+from app.viewer.display import coverage_classes, error_colour
+from app.viewer.mapping import (compute_layout, direction_under, edge_marker, grid_view,
+                                light_pixel, plane_point, zoom_about)
+from app.viewer.state import (AUTO_PERCENTILE, AUTO_TARGET, ActionError, LightState, ViewerState,
+                              auto_exposure_stops)
 from tests.helpers import fresh_rng, random_field
 
 # float64 ray algebra on unit-scale numbers: a projection followed by its inverse
@@ -196,3 +198,113 @@ def test_headless_commands_never_import_glfw_or_imgui():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, timeout=60)
     assert out.stdout.strip() == "[]", out.stdout
+
+
+# --------------------------------------------------------------------------- view: zoom, pan, reach
+def _field_pixel(lay, x, y):
+    """Independent of Layout.window_to_image: the field pixel block coordinate under a
+    window point, from the layout's image rectangle and zoom (fb scale 1)."""
+    return ((x - lay.x) / lay.zoom, (y - lay.y) / lay.zoom)
+
+
+def test_zoom_about_keeps_the_point_under_the_cursor():
+    rng = fresh_rng("zoom-about")
+    size, image = (int(rng.integers(600, 1400)), int(rng.integers(400, 900))), (
+        int(rng.integers(20, 200)), int(rng.integers(20, 200)))
+    view = (float(rng.uniform(0.2, 4)), float(rng.uniform(-30, 30)), float(rng.uniform(-30, 30)))
+    lay = compute_layout(size, size, image, view=view)
+    x, y = rng.uniform(0, lay.panel_x), rng.uniform(0, size[1])
+    factor = float(2 ** rng.uniform(-2, 2))
+    new_view = zoom_about(lay, view, factor, x, y)
+    assert new_view[0] == pytest.approx(view[0] * factor)
+    after = compute_layout(size, size, image, view=new_view)
+    assert after.zoom == pytest.approx(lay.zoom * factor)
+    # the layout floors its corner to whole framebuffer pixels: within one pixel
+    np.testing.assert_allclose(_field_pixel(after, x, y), _field_pixel(lay, x, y),
+                               atol=1.0 / after.zoom + 1e-9)
+
+
+def test_grid_view_brings_every_grid_corner_under_the_image_area():
+    rng = fresh_rng("grid-view")
+    field = random_field(rng, nq=6, nr=5, w=int(rng.integers(20, 60)), h=int(rng.integers(20, 60)))
+    size = (int(rng.integers(700, 1300)), int(rng.integers(450, 800)))
+    lay = compute_layout(size, size, field.shape[1::-1])
+    view = grid_view(field.camera, field.grid, lay)
+    fitted = compute_layout(size, size, field.shape[1::-1], view=view)
+    K = field.camera.K
+    for q in field.grid.q_range:
+        for r in field.grid.r_range:
+            p = np.array([q, r, 0.0]) - field.camera.C  # R = I: camera frame = world frame
+            u, v = K[0, 0] * p[0] / p[2] + K[0, 2], K[1, 1] * p[1] / p[2] + K[1, 2]
+            x, y = fitted.image_to_window(u, v)
+            assert fitted.over_area(x, y), (q, r, x, y)
+
+
+def test_edge_marker_sits_on_the_border_pointing_at_the_light():
+    rng = fresh_rng("edge-marker")
+    lay = compute_layout((1000, 600), (1000, 600), (100, 80))
+    inset = 14.0
+    for _ in range(20):
+        angle = rng.uniform(0, 2 * math.pi)
+        far = (330 + 2000 * math.cos(angle), 300 + 2000 * math.sin(angle))
+        (x, y), (dx, dy) = edge_marker(lay, far, inset)
+        on_border = min(abs(x - inset), abs(x - (lay.panel_x - inset)), abs(y - inset),
+                        abs(y - (600 - inset)))
+        assert on_border < 1e-9 and inset - 1e-9 <= x <= lay.panel_x - inset + 1e-9
+        to = np.subtract(far, (x, y))
+        assert np.dot(to / np.linalg.norm(to), (dx, dy)) > 1 - 1e-12
+    assert edge_marker(lay, (100.0, 100.0), inset) is None
+
+
+def test_auto_exposure_puts_the_percentile_at_the_target():
+    rng = fresh_rng("auto-exposure")
+    image = rng.random((30, 40, 3)) ** 3 * rng.uniform(0.01, 10)
+    covered = rng.random((30, 40)) > 0.3
+    i_max = float(rng.uniform(0.1, 2))
+    stops = auto_exposure_stops(image, i_max, covered)
+    level = np.percentile(image.max(axis=-1)[covered], AUTO_PERCENTILE)
+    assert level * 2 ** stops / i_max == pytest.approx(AUTO_TARGET, rel=1e-9)
+    assert auto_exposure_stops(np.zeros((4, 4, 1)), 1.0) == 0.0
+
+
+def test_view_and_nudge_actions():
+    rng = fresh_rng("view-actions")
+    s = ViewerState(random_field(rng))
+    s.add_light()
+    q, r, _ = s.lights[0].position
+    s.nudge_light(dq=2, dr=-0.5)
+    np.testing.assert_allclose(s.lights[0].position, [q + 2 * s.step(), r - 0.5 * s.step(), 0])
+    s.set_view(2.0, [3.0, -1.0])
+    assert s.view == (2.0, 3.0, -1.0)
+    for bad in ({"zoom": 0}, {"zoom": 1e6}, {"pan": [1]}, {"pan": "x"}):
+        with pytest.raises(ActionError):
+            s.apply("set_view", bad)
+    assert s.view == (2.0, 3.0, -1.0)
+    s.reset_view()
+    assert s.view == (1.0, 0.0, 0.0) and s.srgb, "sRGB is the viewer's default"
+    with pytest.raises(ActionError):
+        s.set_panel_tab("nope")
+
+
+def test_coverage_classes_mark_the_outside_and_the_unlit():
+    rng = fresh_rng("coverage-classes")
+    field = random_field(rng, depth=True, mask=True)
+    g = field.grid
+    seen = field.mask
+    outside = rif.PointLight((g.q_range[1] + 1.0, g.r_range[0], 0.0))
+    np.testing.assert_array_equal(coverage_classes(field, [outside], "clamp"),
+                                  np.where(seen, 2, 0))
+    inside = rif.PointLight((*(0.5 * (a + b) for a, b in (g.q_range, g.r_range)), 0.0))
+    np.testing.assert_array_equal(coverage_classes(field, [inside], "clamp"), np.where(seen, 1, 0))
+    # A light in front of the plane at z_L: pixels whose surface point is nearer the plane
+    # (z_A <= z_L) are unlit. Surface z from the depth along each ray, independently.
+    cam = field.camera
+    d = np.linalg.solve(cam.K, np.stack([*np.meshgrid(np.arange(cam.width), np.arange(cam.height)),
+                                         np.ones((cam.height, cam.width))], -1)[..., None])[..., 0]
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    z = cam.C[2] + np.where(seen, field.depth, 0) * d[..., 2]
+    z_l = float(np.median(z[seen]))
+    front = rif.PointLight((inside.position[0], inside.position[1], z_l))
+    classes = coverage_classes(field, [front], "clamp")
+    assert np.all(classes[seen & (z <= z_l)] == 3) and np.all(classes[~seen] == 0)
+    assert np.all(classes[seen & (z > z_l)] != 3)

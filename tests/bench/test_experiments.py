@@ -149,7 +149,9 @@ def test_fig4_small_error_peaks_near_half_z_star(tmp_path):
 def test_fig11_cli_first_order_and_eq5_sufficient(tmp_path, capsys):
     out = tmp_path / "figs"
     assert main(["experiment", "offplane-fig11", "--quick", "--json", "--out", str(out)]) == 0
-    r = json.loads(capsys.readouterr().out)
+    out_json = json.loads(capsys.readouterr().out)
+    assert list(out_json) == ["offplane-fig11"], "--json wraps the figures in the experiment's name"
+    r = out_json["offplane-fig11"]
     assert r["experiment"] == "offplane-fig11"
     _pngs_ok(r["figures"])
     for col in r["columns"].values():
