@@ -395,9 +395,9 @@ class Viewer:
 def _edge_arrow(dl, edge, col, selected: bool) -> None:
     """A triangle on the image area's border pointing at a light outside it."""
     (x, y), (dx, dy) = edge
-    tip = imgui.ImVec2(x + 10 * dx, y + 10 * dy)
-    left = imgui.ImVec2(x - 6 * dy - 4 * dx, y + 6 * dx - 4 * dy)
-    right = imgui.ImVec2(x + 6 * dy - 4 * dx, y - 6 * dx - 4 * dy)
+    tip = imgui.ImVec2(x + 12 * dx, y + 12 * dy)
+    left = imgui.ImVec2(x - 8 * dy - 6 * dx, y + 8 * dx - 6 * dy)
+    right = imgui.ImVec2(x + 8 * dy - 6 * dx, y - 8 * dx - 6 * dy)
     dl.add_triangle_filled(tip, left, right, col)
     if selected:
         dl.add_triangle(tip, left, right, imgui.IM_COL32(255, 255, 255, 255), 2.0)

@@ -175,7 +175,7 @@ def grid_view(camera: Camera, grid, layout: Layout, margin: float = 0.05
     return (zoom, 0.5 * (min(us) + max(us)) - w / 2, 0.5 * (min(vs) + max(vs)) - h / 2)
 
 
-def edge_marker(layout: Layout, at: tuple[float, float], inset: float = 14.0
+def edge_marker(layout: Layout, at: tuple[float, float], inset: float = 16.0
                 ) -> tuple[tuple[float, float], tuple[float, float]] | None:
     """For a light whose marker ``at`` (window units) lies outside the image area: the
     point ``inset`` inside the area's border on the line from the area's centre towards

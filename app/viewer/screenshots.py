@@ -179,7 +179,7 @@ def main(argv: list[str] | None = None) -> int:
         for summary in (tour, modes):
             if summary["gl_errors"]:
                 raise SystemExit(f"the viewer reported GL errors: {summary['first_gl_errors']}")
-        for path in sorted((work / "shots").glob("*.png")):
+        for path in sorted((work / "shots").glob("viewer-*.png")):
             shutil.copyfile(path, out / path.name)
             print(f"wrote {out / path.name}")
     misses = check_corners(tour, coin.grid)

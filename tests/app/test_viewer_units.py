@@ -308,3 +308,23 @@ def test_coverage_classes_mark_the_outside_and_the_unlit():
     classes = coverage_classes(field, [front], "clamp")
     assert np.all(classes[seen & (z <= z_l)] == 3) and np.all(classes[~seen] == 0)
     assert np.all(classes[seen & (z > z_l)] != 3)
+
+
+def test_depth_mode_layers_are_those_of_relight_layers_auto(tmp_path, capsys):
+    """One rule for both: the viewer's depth mode shows the layer count that
+    ``rif relight --layers auto`` reports for the same field."""
+    from app.commands.view import _layers
+    from rif.io.fieldfile import read_field, write_field
+    from rif.scenes.scene import load_scene
+    from rif.scenes.truth import synthesize
+
+    scene = load_scene("lambert-sphere").with_resolution(48, 36)  # 2 auto layers
+    grid = rif.LightGrid.covering(scene.grid.q_range, scene.grid.r_range, 0.5)
+    write_field(tmp_path / "f.exr", synthesize(scene, grid=grid))
+    assert main(["relight", str(tmp_path / "f.exr"), "--light", "0.2,0.1,-0.9", "--layers",
+                 "auto", "--backend", "numpy", "-o", str(tmp_path / "r.exr"), "--json"]) == 0
+    relit = json.loads(capsys.readouterr().out)
+    viewer = _layers(read_field(tmp_path / "f.exr"))
+    assert relit["layers"]["layers"] == viewer.count > 1
+    assert relit["layers"]["pixels_per_layer"] == np.bincount(
+        viewer.index[viewer.valid], minlength=viewer.count).tolist()
