@@ -110,17 +110,18 @@ def depth_range(field: Field) -> tuple[float, float] | None:
 
 def coverage_classes(field: Field, lights, policy: str) -> np.ndarray:
     """Each pixel's :data:`COVERAGE_CLASSES` index, uint8 ``(H, W)``: 0 not seen (off the
-    mask), 3 where an off-plane or directional light cannot light it (no depth, or the
-    light on the far side of its surface point), else 2 where some light's query leaves
-    the light grid (``rif.core.relight.outside_grid``: clamped, or zero under ``zero``),
-    else 1."""
-    from rif.core.lights import PointLight
+    mask), 3 where a light relit from depth cannot light it (no depth, or the light on
+    the far side of its surface point), else 2 where some light's query leaves the light
+    grid (``rif.core.relight.outside_grid``: clamped, or zero under ``zero``), else 1."""
+    from rif.core.directional import point_query
+    from rif.core.lights import light_needs_depth
     from rif.core.relight import outside_grid, plane_query, surface_points
 
     h, w = field.shape[:2]
     seen = np.ones((h, w), bool) if field.mask is None else np.asarray(field.mask, bool)
     classes = np.where(seen, 1, 0).astype(np.uint8)
-    off = [x for x in lights if not (isinstance(x, PointLight) and x.on_plane)]
+    off = [x for x in lights if light_needs_depth(x, field.light_kind)]
+    query = point_query if field.light_kind == "directional" else plane_query
     unlit = np.zeros((h, w), bool)
     if off and field.depth is None:
         unlit[:] = True
@@ -128,9 +129,9 @@ def coverage_classes(field: Field, lights, policy: str) -> np.ndarray:
         points, valid = surface_points(field)
         unlit = ~valid
         for light in off:
-            unlit |= ~plane_query(points, light)[2]
+            unlit |= ~query(points, light)[2]
     usable = lights if field.depth is not None else [
-        x for x in lights if isinstance(x, PointLight) and x.on_plane]
+        x for x in lights if not light_needs_depth(x, field.light_kind)]
     classes[seen & outside_grid(field, usable)] = 2
     classes[seen & unlit] = 3
     return classes
