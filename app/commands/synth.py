@@ -160,8 +160,9 @@ def run(args) -> int:
     show = progress_enabled(args)
     start = time.perf_counter()
     scene = load_with_resolution(args.scene, args.resolution)
+    ranges = _check(args)  # bad input: one line, before any progress
     with ticking("rif synth: scene and sampling bound", show):
-        scene, gbuf, grid, why, bound = _plan(args, scene)
+        scene, gbuf, grid, why, bound = _plan(args, scene, ranges)
     if grid.count > 40000:
         raise InputError(f"the grid would hold {grid.count} lights ({grid.nq}x{grid.nr}); "
                          "give a larger --spacing or a smaller scene grid")
@@ -205,7 +206,18 @@ def run(args) -> int:
     return 0
 
 
-def _plan(args, scene):
+def _check(args):
+    """The options' own checks; returns ``--uv-range`` parsed (or None)."""
+    if args.light_kind == "directional" and args.backend == "gl":
+        raise InputError("--backend gl synthesises point fields only; use --backend numpy "
+                         "for --light-kind directional")
+    ranges = parse_uv_range(args.uv_range)
+    if args.light_kind != "directional" and ranges is not None:
+        raise InputError("--uv-range goes with --light-kind directional")
+    return ranges
+
+
+def _plan(args, scene, ranges):
     """The scene (a directional field's I_max), its G-buffer, the grid, how its spacing
     was chosen, and the 2D-safe bound ``(spacing, why)`` the grid is checked against."""
     from rif.scenes.scene import gbuffer
@@ -213,17 +225,11 @@ def _plan(args, scene):
 
     gbuf = gbuffer(scene)
     kind = args.light_kind
-    if kind == "directional" and args.backend == "gl":
-        raise InputError("--backend gl synthesises point fields only; use --backend numpy "
-                         "for --light-kind directional")
-    ranges = parse_uv_range(args.uv_range)
     if kind == "directional":
         from rif.scenes.truth import directional_defaults
 
         ranges = ranges or directional_defaults(scene, gbuf)
         scene = directional_scene(scene, gbuf, ranges)
-    elif ranges is not None:
-        raise InputError("--uv-range goes with --light-kind directional")
     bound = scene_spacing(scene, gbuf, tolerance=args.tolerance, mode="2d", light_kind=kind)
     grid, why = grid_for(scene, args.spacing, args.tolerance, gbuf, kind, ranges, bound)
     return scene, gbuf, grid, why, bound
