@@ -11,6 +11,7 @@ import argparse
 import importlib
 import os
 import sys
+import warnings
 
 from rif.errors import InputError
 
@@ -39,9 +40,8 @@ MODULES = {"import": "import_capture"}  # commands whose module name differs (im
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # usage errors: one line, exit 2
-        self.print_usage(sys.stderr)
-        raise SystemExit(f"{self.prog}: error: {message}") from None
+    def error(self, message: str) -> None:  # usage errors: one line and the --help pointer, exit 2
+        raise SystemExit(f"{self.prog}: error: {' '.join(message.split())} (see {self.prog} --help)")
 
 
 def _chosen(argv: list[str] | None) -> str | None:
@@ -76,19 +76,29 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     return parser
 
 
-# Options whose values often start with a minus sign (a light behind the plane, a
-# negative coordinate): argparse would take "-0.5,0.3" for an option.
-_NUMERIC_VALUE_OPTIONS = ("--light", "--directional", "--zrange", "--centre", "--camera-centre", "--light-plane",
-                          "--extent")
+def _value_options(parser: argparse.ArgumentParser, argv: list[str]) -> tuple[set, set]:
+    """The option strings of the subcommand in ``argv`` that take one value, and all of them."""
+    sub = next((a for a in parser._actions if isinstance(a, argparse._SubParsersAction)), None)
+    command = next((t for t in argv if not t.startswith("-")), None)
+    chosen = sub.choices.get(command) if sub is not None and command else None
+    actions = (chosen or parser)._option_string_actions
+    takes = {s for s, a in actions.items() if a.nargs is None and not isinstance(
+        a, argparse._StoreConstAction | argparse._StoreTrueAction | argparse._StoreFalseAction
+        | argparse._CountAction | argparse._HelpAction | argparse._VersionAction)}
+    return takes, set(actions)
 
 
-def _join_negative_values(argv: list[str]) -> list[str]:
+def join_values(parser: argparse.ArgumentParser, argv: list[str]) -> list[str]:
+    """Join a value that starts with ``-`` to its option (``--light -0.5,0`` ->
+    ``--light=-0.5,0``): argparse would take it for an option, and a bad value such as
+    ``-5x3`` or ``-inf,0`` must be reported against the option it was given to."""
+    takes, known = _value_options(parser, argv)
     out: list[str] = []
     it = iter(argv)
     for token in it:
-        if token in _NUMERIC_VALUE_OPTIONS:
+        if token in takes:
             value = next(it, None)
-            if value is not None and value[:1] == "-" and value[1:2].isdigit() | (value[1:2] == "."):
+            if value is not None and value.startswith("-") and value not in known and value != "--":
                 out.append(f"{token}={value}")
                 continue
             out.append(token)
@@ -99,9 +109,25 @@ def _join_negative_values(argv: list[str]) -> list[str]:
     return out
 
 
+def _run(args: argparse.Namespace) -> int:
+    """Run the command; a numeric RuntimeWarning is reported on one line, not as a warning block."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", RuntimeWarning)
+        code = int(args.func(args) or 0)
+    numeric = [w for w in caught if issubclass(w.category, RuntimeWarning)]
+    for w in caught:
+        if w not in numeric:
+            warnings.showwarning(w.message, w.category, w.filename, w.lineno)
+    if numeric and code == 0:
+        print(f"rif {args.command}: warning: a numeric problem ({_one_line(numeric[0].message)}); "
+              "the result may be inaccurate", file=sys.stderr)
+    return code
+
+
 def main(argv: list[str] | None = None) -> int:
-    argv = _join_negative_values(sys.argv[1:] if argv is None else list(argv))
+    argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser(argv)
+    argv = join_values(parser, argv)
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:
@@ -110,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         return int(exc.code or 0)
     try:
-        return int(args.func(args) or 0)
+        return _run(args)
     except (InputError, FileNotFoundError, IsADirectoryError, NotADirectoryError,
             PermissionError) as exc:
         print(f"rif {args.command}: error: {_one_line(exc)}", file=sys.stderr)

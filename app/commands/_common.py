@@ -1,14 +1,50 @@
-"""Pieces every subcommand shares: --json output, light arguments, progress."""
+"""Pieces every subcommand shares: --json output, light arguments, number options,
+progress."""
 
 from __future__ import annotations
 
 import argparse
 import json
 import sys
+from collections.abc import Callable
 
-
-from rif.io.jsonable import plain
 from rif.core.lights import parse_directional, parse_light
+from rif.io.jsonable import plain
+from rif.numbers import NumberError, parse_integer, parse_number
+
+# Greylevel tolerances beyond this are not a tolerance any more (255 is the whole range).
+MAX_TOLERANCE = 1000.0
+
+
+def number_type(lo: float | None = None, hi: float | None = None,
+                lo_open: bool = False) -> Callable[[str], float]:
+    """An argparse ``type=`` for a plain decimal in ``[lo, hi]`` (``(lo, hi]`` with ``lo_open``).
+
+    argparse prints its message joined to the option: ``argument --tolerance: the
+    value must be in (0, 1000], not '1e300'``.
+    """
+    def convert(text: str) -> float:
+        try:
+            return parse_number(text, "the value", lo, hi, lo_open)
+        except NumberError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+    convert.__name__ = "number"
+    return convert
+
+
+def integer_type(lo: int | None = None, hi: int | None = None) -> Callable[[str], int]:
+    """An argparse ``type=`` for a whole number in ``[lo, hi]``."""
+    def convert(text: str) -> int:
+        try:
+            return parse_integer(text, "the value", lo, hi)
+        except NumberError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+    convert.__name__ = "integer"
+    return convert
+
+
+TOLERANCE = number_type(0.0, MAX_TOLERANCE, lo_open=True)  # greylevels
+SEED = integer_type(0, 2**32 - 1)  # what numpy's default_rng and Python's random take
 
 
 def add_json(parser: argparse.ArgumentParser) -> None:
@@ -36,8 +72,6 @@ def lights_from(args: argparse.Namespace) -> list:
     if not lights and getattr(args, "_lights_required", True):
         raise InputError("give at least one --light Q,R[,Z][:I] or --directional X,Y,Z[:E]")
     return lights
-
-
 
 
 def emit(args: argparse.Namespace, figures: dict, text: str) -> None:

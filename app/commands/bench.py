@@ -17,7 +17,7 @@ import numpy as np
 
 from app.bench.timing import COPY_BYTES, COPY_REPEATS, copy_bandwidth, median_ms
 from app.bench.workload import bench_field, bench_lights
-from app.commands._common import add_json, emit, progress_enabled
+from app.commands._common import add_json, emit, integer_type, progress_enabled
 
 GPU_CASES = [(p, v) for p in ("half", "float") for v in ("hardware", "exact")]
 LIGHT_COUNTS = (1, 4, 16)
@@ -49,7 +49,7 @@ def _register_gpu(benches: argparse._SubParsersAction) -> None:
     add_json(p)
     p.add_argument("--quick", action="store_true",
                    help="a smoke run: 128x128 and 10 frames (figures not comparable)")
-    p.add_argument("--frames", type=int, default=None, help="timed frames per case (default 50)")
+    p.add_argument("--frames", type=integer_type(1, None), default=None, help="timed frames per case (default 50)")
     p.add_argument("--field", choices=("glossy-blob", "synthetic"), default="glossy-blob",
                    help="the field: the glossy-blob preset (synthesised now) or smooth "
                         "synthetic data (no scene code)")

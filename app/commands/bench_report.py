@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import argparse
 
-from app.commands._common import add_json, emit, progress_enabled
+from app.commands._common import SEED, TOLERANCE, add_json, emit, integer_type, progress_enabled
 
 
 def add_parser(benches: argparse._SubParsersAction) -> None:
@@ -31,17 +31,17 @@ def add_parser(benches: argparse._SubParsersAction) -> None:
     p.add_argument("--quick", action="store_true",
                    help="a small subset (one scene, 64 px wide, fewer depth modes, counts and "
                         "baselines; under 3 minutes on 2 cores)")
-    p.add_argument("--width", type=int, default=None,
+    p.add_argument("--width", type=integer_type(1, None), default=None,
                    help="report image width in pixels (default half the scene's; 64 quick)")
-    p.add_argument("--max-axis", type=int, default=None,
+    p.add_argument("--max-axis", type=integer_type(2, None), default=None,
                    help="most light samples per grid axis (default 151; 101 quick): finer "
                         "spacings are widened together and reported as capped")
-    p.add_argument("--frames", type=int, default=50,
+    p.add_argument("--frames", type=integer_type(1, None), default=50,
                    help="random novel lights (frames) per configuration (>= 50)")
-    p.add_argument("--timing-frames", type=int, default=None,
+    p.add_argument("--timing-frames", type=integer_type(1, None), default=None,
                    help="timed frames per configuration (default 20; 5 quick)")
-    p.add_argument("--tolerance", type=float, default=16.0, help="greylevels (default 16)")
-    p.add_argument("--seed", type=int, default=2002, help="seed of the novel lights")
+    p.add_argument("--tolerance", type=TOLERANCE, default=16.0, help="greylevels (default 16)")
+    p.add_argument("--seed", type=SEED, default=2002, help="seed of the novel lights")
     p.add_argument("--no-gl", action="store_true",
                    help="leave the GL methods out (kept in the tables as unavailable)")
     p.add_argument("--no-extreme", action="store_true", help="skip the extreme-case section")

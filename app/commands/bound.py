@@ -20,10 +20,14 @@ import sys
 
 from rif.errors import InputError
 
-from ._common import add_json, emit
+from ._common import SEED, TOLERANCE, add_json, emit, integer_type, number_type
 
 DEFAULT_IMAX = 1.0  # greylevel 255 = exposure 1 (a unit light at distance 1 on rho*N.L = 1)
 DEFAULT_VIEW_CONE_DEG = 25.0  # without a scene: views within 25 deg of the -z axis
+# Depths (scene units) the search handles in float64: B2 grows as 1/z^4.
+MIN_ZMIN, MAX_ZMIN = 1e-6, 1e6
+MAX_IMAX = 1e12  # exposures beyond this overflow the float32 images
+MAX_LIST_LAYERS = 10**6  # a listing longer than this is not a listing
 
 EPILOG = """\
 BRDF specs: lambert[:RHO] (RHO is the BRDF value, default 1/pi),
@@ -51,22 +55,22 @@ def register(subparsers) -> None:
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--scene", metavar="S", help="a scene (TOML or built-in name)")
     src.add_argument("--brdf", metavar="SPEC", help="a BRDF spec (see below)")
-    p.add_argument("--zmin", type=float, metavar="Z",
+    p.add_argument("--zmin", type=number_type(MIN_ZMIN, MAX_ZMIN), metavar="Z",
                    help="nearest depth of the scene from the qr plane (required with --brdf)")
-    p.add_argument("--tolerance", type=float, default=16.0, metavar="N",
+    p.add_argument("--tolerance", type=TOLERANCE, default=16.0, metavar="N",
                    help="error tolerance in greylevels (default 16)")
-    p.add_argument("--imax", type=float, metavar="I",
+    p.add_argument("--imax", type=number_type(0.0, MAX_IMAX, lo_open=True), metavar="I",
                    help=f"exposure of greylevel 255 (default: the scene's, else {DEFAULT_IMAX})")
     p.add_argument("--any-view", action="store_true",
                    help="search every view direction, not only the camera's")
-    p.add_argument("--view-cone", type=float, default=DEFAULT_VIEW_CONE_DEG, metavar="DEG",
+    p.add_argument("--view-cone", type=number_type(0.0, 89.999), default=DEFAULT_VIEW_CONE_DEG, metavar="DEG",
                    help="with --brdf: half-angle of the view cone about -z (default "
                         f"{DEFAULT_VIEW_CONE_DEG:g})")
     p.add_argument("--modified", action="store_true",
                    help="use the paper's empirical 3x depth-error bound (Sec. 6)")
-    p.add_argument("--max-layers", type=int, default=10000, metavar="N",
+    p.add_argument("--max-layers", type=integer_type(1, MAX_LIST_LAYERS), default=10000, metavar="N",
                    help="most depth layers to list (default 10000)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the search (default 0)")
+    p.add_argument("--seed", type=SEED, default=0, help="seed of the search (default 0)")
     p.add_argument("--light-kind", choices=("point", "directional"), default="point",
                    help="point (a qr-plane grid, the default) or directional (a (u, v) grid "
                         "at infinity: du, dv and dtheta; no --zmin needed)")

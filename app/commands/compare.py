@@ -6,7 +6,7 @@ from rif.errors import InputError
 from rif.io.images import read_image
 from rif.core.metrics import DEFAULT_TOLERANCE, compare
 
-from ._common import add_json, emit
+from ._common import TOLERANCE, add_json, emit, number_type
 
 
 def register(subparsers) -> None:
@@ -14,9 +14,9 @@ def register(subparsers) -> None:
                               description=__doc__)
     p.add_argument("a", help="image to judge (.exr)")
     p.add_argument("b", help="reference image (.exr)")
-    p.add_argument("--imax", type=float, default=None,
+    p.add_argument("--imax", type=number_type(0.0, 1e12, lo_open=True), default=None,
                    help="exposure of greylevel 255 (default: the reference's rif.imax attribute)")
-    p.add_argument("--tolerance", type=float, default=DEFAULT_TOLERANCE,
+    p.add_argument("--tolerance", type=TOLERANCE, default=DEFAULT_TOLERANCE,
                    help="tolerance in greylevels (default 16)")
     add_json(p)
     p.set_defaults(func=run)

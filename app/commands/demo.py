@@ -20,7 +20,7 @@ from rif.progress import ticking
 from rif.core.lights import PointLight
 from rif.core.metrics import compare, greylevel_error
 
-from ._common import add_json, emit, progress_enabled
+from ._common import SEED, TOLERANCE, add_json, emit, integer_type, progress_enabled
 from .relight import make_relighter
 from .synth import grid_for
 
@@ -31,11 +31,11 @@ def register(subparsers) -> None:
     p.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
     p.add_argument("--scene", default="glossy-blob-diffuse",
                    help="preset or TOML (default glossy-blob-diffuse)")
-    p.add_argument("--lights", type=int, default=4, help="number of novel lights (default 4)")
-    p.add_argument("--tolerance", type=float, default=16.0, help="greylevels (default 16)")
+    p.add_argument("--lights", type=integer_type(1, 1000), default=4, help="number of novel lights (default 4)")
+    p.add_argument("--tolerance", type=TOLERANCE, default=16.0, help="greylevels (default 16)")
     p.add_argument("--backend", choices=("gl", "numpy"), default=None,
                    help="relighting backend (default gl when available)")
-    p.add_argument("--seed", type=int, default=2002, help="seed of the novel lights")
+    p.add_argument("--seed", type=SEED, default=2002, help="seed of the novel lights")
     add_json(p)
     p.set_defaults(func=run)
 

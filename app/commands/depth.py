@@ -19,7 +19,7 @@ from pathlib import Path
 from rif.errors import InputError
 from rif.io.fieldfile import PRECISIONS
 
-from ._common import add_json, emit, progress_enabled
+from ._common import TOLERANCE, add_json, emit, integer_type, number_type, progress_enabled
 
 
 def register(subparsers) -> None:
@@ -35,13 +35,13 @@ def register(subparsers) -> None:
                         "range the field records, if any)")
     p.add_argument("--brdf", default=None, metavar="SPEC",
                    help="the material's BRDF for --layers auto (default: Lambertian, rho = 1/pi)")
-    p.add_argument("--tolerance", type=float, default=16.0,
+    p.add_argument("--tolerance", type=TOLERANCE, default=16.0,
                    help="relighting tolerance in greylevels that sets the auto layers (default 16)")
-    p.add_argument("--subdivide", type=int, default=None,
+    p.add_argument("--subdivide", type=integer_type(1, None), default=None,
                    help="depths searched inside each layer (default 3)")
-    p.add_argument("--shadow", type=float, default=None, metavar="GREYLEVELS",
+    p.add_argument("--shadow", type=number_type(0.0, 255.0), default=None, metavar="GREYLEVELS",
                    help="samples at or below this are dark (default 1; ~3x the noise for captures)")
-    p.add_argument("--trim", type=float, default=0.0,
+    p.add_argument("--trim", type=number_type(0.0, 0.4999), default=0.0,
                    help="fraction of each pixel's lit samples with the largest residuals left "
                         "out (glossy highlights), in [0, 0.5); default 0")
     p.add_argument("--confidence", default=None, metavar="PATH",

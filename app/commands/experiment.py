@@ -15,7 +15,7 @@ from pathlib import Path
 
 from rif.errors import InputError
 
-from ._common import add_json, emit, progress_enabled
+from ._common import SEED, add_json, emit, progress_enabled
 
 NAMES = ("onplane", "offplane-fig4", "offplane-fig11", "all")
 DEFAULT_OUT = "rif-experiments"
@@ -36,7 +36,7 @@ def register(subparsers) -> None:
                    help=f"folder for the PNG figures (default {DEFAULT_OUT}; made if missing)")
     p.add_argument("--quick", action="store_true",
                    help="small sizes (lower resolution, fewer lights): a smoke run")
-    p.add_argument("--seed", type=int, default=0,
+    p.add_argument("--seed", type=SEED, default=0,
                    help="seed of the random on-plane lights (default 0)")
     add_json(p)
     p.set_defaults(func=run)

@@ -39,7 +39,7 @@ from rif.core.lights import DirectionalLight, PointLight, needs_depth, needs_dep
 from rif.core.metrics import DEFAULT_TOLERANCE
 from rif.core.relight import POLICIES, NumpyRelighter, outside_grid
 
-from ._common import add_json, add_lights, emit, lights_from
+from ._common import TOLERANCE, add_json, add_lights, emit, lights_from
 from .relight_batch import add_batch_options, run_batch, wants_batch_or_fitted
 
 if TYPE_CHECKING:
@@ -82,7 +82,7 @@ def register(subparsers) -> None:
     p.add_argument("--brdf", default=None, metavar="SPEC",
                    help="BRDF whose B0/B1 set --layers auto (default: the materials of the "
                         "scene the field was made from, else Lambertian rho = 1/pi)")
-    p.add_argument("--tolerance", type=float, default=DEFAULT_TOLERANCE,
+    p.add_argument("--tolerance", type=TOLERANCE, default=DEFAULT_TOLERANCE,
                    help="greylevels of off-plane error the auto layers allow (default 16)")
     p.add_argument("--display", choices=DISPLAYS, default="srgb",
                    help="PNG encoding: srgb (default, for viewing) or linear (greylevels "

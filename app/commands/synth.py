@@ -25,7 +25,7 @@ from rif.errors import InputError
 from rif.core.field import LightGrid
 from rif.io.fieldfile import PRECISIONS, write_field
 
-from ._common import add_json, emit, progress_enabled
+from ._common import TOLERANCE, add_json, emit, progress_enabled
 from .compress import add_codec_options, compress_and_write, describe
 
 
@@ -57,7 +57,7 @@ def register(subparsers) -> None:
     p.add_argument("-o", "--out", required=True, help="field file to write (.exr)")
     p.add_argument("--spacing", default=None,
                    help="light spacing: a number, 'auto' (2D-safe bound) or 'paper' (Eq. 3)")
-    p.add_argument("--tolerance", type=float, default=16.0,
+    p.add_argument("--tolerance", type=TOLERANCE, default=16.0,
                    help="tolerance in greylevels for --spacing auto|paper (default 16)")
     p.add_argument("--light-kind", choices=("point", "directional"), default="point",
                    help="point (lights on the qr plane, the default) or directional (lights "

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ._common import add_json, add_lights, emit, lights_from
+from ._common import add_json, add_lights, emit, integer_type, lights_from
 
 
 def register(subparsers) -> None:
@@ -26,9 +26,9 @@ def register(subparsers) -> None:
     add_lights(p, required=False)
     p.add_argument("--script", help="JSON file of input steps to replay (docs/viewer.md)")
     p.add_argument("--screenshot-dir", help="folder for the script's screenshots and final.png")
-    p.add_argument("--frames", type=int, help="quit after N frames")
-    p.add_argument("--width", type=int, help="window width (window units)")
-    p.add_argument("--height", type=int, help="window height (window units)")
+    p.add_argument("--frames", type=integer_type(1, None), help="quit after N frames")
+    p.add_argument("--width", type=integer_type(1, 16384), help="window width (window units)")
+    p.add_argument("--height", type=integer_type(1, 16384), help="window height (window units)")
     p.add_argument("--backend", choices=("gl", "numpy"), default="gl",
                    help="relight with the GL shaders (default) or the NumPy reference")
     p.add_argument("--precision", choices=("half", "float"), default="half",

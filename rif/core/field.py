@@ -171,6 +171,21 @@ class Camera:
 CHANNELS_BY_COUNT = {1: ("Y",), 3: ("R", "G", "B")}
 
 
+def coverage_mask(mask: np.ndarray) -> np.ndarray:
+    """A coverage mask as bool ``(H, W)``: bool as it is; numbers must be all 0/1 or all
+    0/255 (an 8-bit mask image), non-zero meaning covered; anything else is refused."""
+    m = np.asarray(mask)
+    if m.dtype == bool:
+        return m
+    if m.dtype.kind not in "uif":
+        raise FieldError(f"field mask must be bool or numbers, not {m.dtype}")
+    values = set(np.unique(m).tolist()) if m.size else set()
+    if not (values <= {0, 1} or values <= {0, 255}):
+        shown = sorted(values - {0, 1, 255})[:3] or sorted(values)[:3]
+        raise FieldError(f"field mask must hold 0/1 (or 0/255 from an 8-bit image), not {shown}")
+    return m != 0
+
+
 @dataclass(frozen=True, eq=False)
 class Field:
     """A reflected irradiance field.
@@ -225,8 +240,12 @@ class Field:
             raise FieldError(f"field i_max must be finite and > 0, not {self.i_max}")
         for name in ("depth", "mask"):
             a = getattr(self, name)
-            if a is not None and a.shape != (h, w):
-                raise FieldError(f"field {name} must have shape {(h, w)}, not {a.shape}")
+            if a is not None and np.shape(a) != (h, w):
+                raise FieldError(f"field {name} must have shape {(h, w)}, not {np.shape(a)}")
+        if self.mask is not None:
+            object.__setattr__(self, "mask", coverage_mask(self.mask))
+        if self.depth is not None and np.asarray(self.depth).dtype.kind != "f":
+            raise FieldError(f"field depth must be floating point, not {np.asarray(self.depth).dtype}")
 
     @property
     def shape(self) -> tuple[int, int, int]:

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rif.errors import InputError
+from rif.numbers import parse_numbers
 
 
 class LightError(InputError):
@@ -20,8 +21,8 @@ class LightError(InputError):
 
 def _intensity(value) -> np.ndarray:
     a = np.atleast_1d(np.asarray(value, dtype=np.float64))
-    if a.shape not in ((1,), (3,)) or not np.all(np.isfinite(a)) or np.any(a < 0):
-        raise LightError(f"light intensity must be 1 or 3 finite values >= 0, not {value!r}")
+    if a.shape not in ((1,), (3,)) or not np.all(np.isfinite(a)) or np.any(a < 0) or np.any(a > MAX_INTENSITY):
+        raise LightError(f"light intensity must be 1 or 3 values in [0, {MAX_INTENSITY:g}], not {value!r}")
     return a
 
 
@@ -34,8 +35,9 @@ class PointLight:
 
     def __post_init__(self) -> None:
         p = tuple(float(x) for x in self.position)
-        if len(p) != 3 or not all(math.isfinite(x) for x in p):
-            raise LightError(f"point light position must be 3 finite numbers, not {self.position}")
+        if len(p) != 3 or not all(math.isfinite(x) and abs(x) <= MAX_COORDINATE for x in p):
+            raise LightError(f"point light position must be 3 numbers in [-{MAX_COORDINATE:g}, "
+                             f"{MAX_COORDINATE:g}], not {self.position}")
         object.__setattr__(self, "position", p)
         object.__setattr__(self, "intensity", _intensity(self.intensity))
 
@@ -64,7 +66,10 @@ class DirectionalLight:
 
     def __post_init__(self) -> None:
         w = np.asarray(self.direction, dtype=np.float64)
-        n = float(np.linalg.norm(w)) if w.shape == (3,) else 0.0
+        if w.shape != (3,) or not np.all(np.abs(w) <= MAX_COORDINATE):  # also refuses NaN
+            raise LightError(f"directional light needs 3 numbers in [-{MAX_COORDINATE:g}, "
+                             f"{MAX_COORDINATE:g}], not {self.direction}")
+        n = float(np.linalg.norm(w))
         if not (math.isfinite(n) and n > 0):
             raise LightError(f"directional light needs a finite non-zero 3-vector, not {self.direction}")
         w = w / n
@@ -117,14 +122,23 @@ def needs_depth_message(light_kind: str = "point") -> str:
     return NEEDS_DEPTH_DIRECTIONAL if light_kind == "directional" else NEEDS_DEPTH
 
 
+# Ranges every light spec is checked against before any arithmetic: beyond them the
+# float32 images overflow (intensity) or squared distances do (coordinates).
+MAX_COORDINATE = 1e6  # scene units
+MAX_INTENSITY = 1e12  # W/sr (sample lights are 1)
+
+
 def _split_spec(spec: str, what: str) -> tuple[list[float], np.ndarray]:
+    """``(coordinates, intensity)`` of ``"a,b[,c][:I or R,G,B]"`` in the plain decimal grammar."""
+    if not isinstance(spec, str):
+        raise LightError(f"{what} must be text like {_EXAMPLES[what]}, not {spec!r}")
     where, colon, power = spec.partition(":")
-    try:
-        coords = [float(x) for x in where.split(",")]
-        values = [float(x) for x in power.split(",")] if colon else 1.0
-    except ValueError:
-        raise LightError(f"cannot read {what} {spec!r}: expected numbers like {_EXAMPLES[what]}") from None
-    return coords, _intensity(values)  # outside the try: its own message says what is wrong
+    if colon and not power:
+        raise LightError(f"{what} {spec!r} ends in ':': give an intensity after it or leave the ':' out")
+    coords = parse_numbers(where, what, (2, 3), -MAX_COORDINATE, MAX_COORDINATE)
+    intensity = (parse_numbers(power, f"{what} intensity", (1, 3), 0.0, MAX_INTENSITY)
+                 if power else 1.0)
+    return coords, _intensity(intensity)
 
 
 _EXAMPLES = {"light": "'0.1,-0.2' or '0.1,-0.2,-0.5:2' or '0,0:1,0.5,0.5'", "directional": "'0,0.3,-1:0.8'"}

@@ -72,7 +72,7 @@ def light_uniforms(lights: Sequence[Light], channels: int,
 
 def mask_bytes(mask: np.ndarray) -> bytes:
     """A bool ``(H, W)`` coverage mask as R8 unorm texels: 1.0 covered, 0.0 not."""
-    return (np.ascontiguousarray(mask, np.uint8) * np.uint8(255)).tobytes()
+    return np.where(np.asarray(mask) != 0, np.uint8(255), np.uint8(0)).tobytes()  # no uint8 wrap-around
 
 
 class GLPass:

@@ -27,9 +27,11 @@ from pathlib import Path
 import numpy as np
 import OpenEXR
 
+from rif.core.field import CHANNELS_BY_COUNT, LIGHT_KINDS, Camera, Field, FieldError, LightGrid
 from rif.errors import InputError
-from rif.core.field import CHANNELS_BY_COUNT, Camera, Field, FieldError, LightGrid
 from rif.io.atomic import atomic_path
+from rif.io.exr import PIXEL_BYTES, ExrError, quiet, scan
+from rif.limits import check_bytes
 
 FORMAT = "rif-field"
 VERSION = 1
@@ -101,118 +103,239 @@ def write_field(path: str | os.PathLike, field: Field, *, precision: str = "floa
         "rif.lightKind": field.light_kind,
         "rif.meta": json.dumps(field.meta, sort_keys=True, default=str),
     }
-    with atomic_path(path) as tmp, OpenEXR.File(header, channels) as exr:
+    with atomic_path(path) as tmp, quiet(), OpenEXR.File(header, channels) as exr:
         exr.write(str(tmp))
 
 
-def _attr(header: dict, name: str, path: Path, kind: type, shape: tuple | None = None):
+# Ranges of the header's numbers; beyond them the field's arithmetic overflows.
+MAX_COORDINATE = 1e6  # grid origin (scene units)
+SPACING_RANGE = (1e-9, 1e6)  # grid spacing (scene units)
+MAX_GRID_AXIS = 9999  # channel names hold four digits per axis
+MAX_IMAX = 1e12
+MAX_SCALE_LOG2 = 113  # float32's largest value is below 2**128 = 32768 * 2**113
+MAX_META_BYTES = 1 << 20
+_META_DEPTH = 32  # JSON nesting rif's own metadata never comes near
+_EXR_TYPES = {"half": 1, "float": 2}  # sample channels' EXR pixel type per precision
+_DEPTH_TYPE, _MASK_TYPE = 2, 0  # Z is FLOAT, mask is UINT
+
+
+def _fail(path: Path, what: str) -> FieldFileError:
+    return FieldFileError(f"{path}: {what}")
+
+
+def _attr(header: dict, name: str, path: Path, kind: type, shape: tuple | None = None,
+          dtype: str | None = None, default=None):
+    """Header attribute ``rif.{name}`` of Python type ``kind`` (an ndarray of ``shape``,
+    finite, of numpy kind ``dtype`` 'f' or 'i'); ``default`` when it may be absent."""
     key = f"rif.{name}"
     if key not in header:
-        raise FieldFileError(
-            f"{path}: missing header attribute {key!r} (is it a rif field file? `rif synth` writes one)"
-        )
+        if default is not None:
+            return default
+        raise _fail(path, f"missing header attribute {key!r} (is it a rif field file? `rif synth` writes one)")
     value = header[key]
-    ok = isinstance(value, kind)
+    ok = isinstance(value, kind) and not isinstance(value, bool)
     if ok and shape is not None:
-        ok = value.shape == shape and np.all(np.isfinite(value))
+        ok = value.shape == shape and value.dtype.kind == dtype and bool(np.all(np.isfinite(value)))
     if not ok:
-        raise FieldFileError(f"{path}: header attribute {key!r} is malformed: {value!r}")
+        want = f"{dtype}{list(shape)}" if shape is not None else kind.__name__
+        shown = value if not isinstance(value, str) else value[:60]
+        raise _fail(path, f"header attribute {key!r} must be {_KIND_NAMES.get(want, want)}, not {shown!r}")
     return value
 
 
-def read_header(path: str | os.PathLike) -> tuple[dict, dict]:
-    """The validated description of a field file and its raw header, without pixels."""
+_KIND_NAMES = {"f[2]": "2 finite floats", "i[2]": "2 integers", "f[3, 3]": "a finite 3x3 matrix",
+               "f[3]": "3 finite floats", "int": "an integer", "str": "a string"}
+
+
+def _in_range(path: Path, key: str, value: float, lo: float, hi: float) -> None:
+    if not lo <= value <= hi:
+        raise _fail(path, f"header attribute 'rif.{key}' must be in [{lo:g}, {hi:g}], not {value!r}")
+
+
+def _json_constant(name: str):
+    raise ValueError(f"{name} is not allowed")
+
+
+def _meta(header: dict, path: Path) -> dict:
+    text = _attr(header, "meta", path, str)
+    if len(text) > MAX_META_BYTES:
+        raise _fail(path, f"header attribute 'rif.meta' is {len(text)} characters (at most {MAX_META_BYTES})")
+    depth = 0
+    for ch in text:  # refuse deep nesting before json recurses into it
+        depth += (ch in "[{") - (ch in "]}")
+        if depth > _META_DEPTH:
+            raise _fail(path, f"header attribute 'rif.meta' nests deeper than {_META_DEPTH} levels")
+    try:
+        meta = json.loads(text, parse_constant=_json_constant)
+    except (ValueError, RecursionError) as exc:
+        raise _fail(path, f"header attribute 'rif.meta' is not plain JSON ({exc})") from None
+    if not isinstance(meta, dict):
+        raise _fail(path, f"header attribute 'rif.meta' must be a JSON object, not {type(meta).__name__}")
+    for key in ("source", "scene"):
+        if meta.get(key) is not None and not isinstance(meta[key], str):
+            raise _fail(path, f"rif.meta {key!r} must be a string, not {meta[key]!r}")
+    z = meta.get("z_range")
+    if z is not None:
+        ok = isinstance(z, list) and len(z) == 2 and all(
+            isinstance(v, int | float) and not isinstance(v, bool) for v in z)
+        if not (ok and 0 < z[0] < z[1] and math.isfinite(z[0])):
+            raise _fail(path, f"rif.meta 'z_range' must be [zmin, zmax] with 0 < zmin < zmax, not {z!r}")
+    return meta
+
+
+def read_header(path: str | os.PathLike, verify: bool = False) -> tuple[dict, dict]:
+    """The validated description of a field file and its raw header, without pixels.
+
+    The file's structure is checked first (:func:`rif.io.exr.scan`: the chunk offset
+    table and chunk leaders against the file size; with ``verify`` every chunk's data),
+    then every ``rif.*`` attribute's type and range, then the declared grid and image
+    against the channels the file really has. Nothing the header declares is
+    allocated before it is checked; every problem is one FieldFileError line.
+    """
     path = Path(path)
     if not path.is_file():
-        raise FieldFileError(f"{path}: no such field file")
+        raise _fail(path, "no such field file")
     try:
-        with OpenEXR.File(str(path), header_only=True) as exr:
+        layout = scan(path, verify=verify)
+    except ExrError as exc:
+        raise FieldFileError(str(exc)) from None
+    try:
+        with quiet(), OpenEXR.File(str(path), header_only=True) as exr:
             header = dict(exr.header())  # the binding clears its dict on close
     except Exception as exc:
-        raise FieldFileError(f"{path}: not a readable OpenEXR file ({' '.join(str(exc).split())})") from None
-    return _describe(header, path), header
+        raise _fail(path, f"not a readable OpenEXR file ({' '.join(str(exc).split())})") from None
+    info = _describe(header, path)
+    _check_channels(info, layout, path)
+    return info, header
+
+
+def _grid(header: dict, path: Path) -> LightGrid:
+    origin = _attr(header, "gridOrigin", path, np.ndarray, (2,), "f")
+    spacing = _attr(header, "gridSpacing", path, np.ndarray, (2,), "f")
+    size = _attr(header, "gridSize", path, np.ndarray, (2,), "i")
+    for k in range(2):
+        _in_range(path, "gridOrigin", float(origin[k]), -MAX_COORDINATE, MAX_COORDINATE)
+        _in_range(path, "gridSpacing", float(spacing[k]), *SPACING_RANGE)
+        _in_range(path, "gridSize", int(size[k]), 2, MAX_GRID_AXIS)
+    return LightGrid(float(origin[0]), float(spacing[0]), int(size[0]),
+                     float(origin[1]), float(spacing[1]), int(size[1]))
 
 
 def _describe(header: dict, path: Path) -> dict:
-    if header.get("rif.format") != FORMAT:
-        raise FieldFileError(f"{path}: not a rif field file (header 'rif.format' is {header.get('rif.format')!r})")
+    fmt = header.get("rif.format")
+    if fmt != FORMAT:
+        raise _fail(path, f"not a rif field file (header 'rif.format' is {str(fmt)[:40]!r})")
     version = _attr(header, "version", path, int)
     if version != VERSION:
-        raise FieldFileError(f"{path}: field file version {version} is not supported (this rif reads {VERSION})")
-    origin = _attr(header, "gridOrigin", path, np.ndarray, (2,))
-    spacing = _attr(header, "gridSpacing", path, np.ndarray, (2,))
-    size = _attr(header, "gridSize", path, np.ndarray, (2,))
+        raise _fail(path, f"field file version {version} is not supported (this rif reads {VERSION})")
     if _attr(header, "qrPlane", path, str) != QR_PLANE:
-        raise FieldFileError(f"{path}: unsupported qr plane {header['rif.qrPlane']!r} (expected {QR_PLANE!r})")
-    if size[0] < 1 or size[1] < 1:
-        raise FieldFileError(f"{path}: the light grid is empty ({size[0]}x{size[1]})")
-    try:
-        grid = LightGrid(float(origin[0]), float(spacing[0]), int(size[0]),
-                         float(origin[1]), float(spacing[1]), int(size[1]))
-    except FieldError as exc:
-        raise FieldFileError(f"{path}: {exc}") from None
+        raise _fail(path, f"unsupported qr plane {header['rif.qrPlane'][:40]!r} (expected {QR_PLANE!r})")
+    _attr(header, "units", path, str)
     channels = tuple(_attr(header, "channels", path, str).split(","))
     if channels not in CHANNELS_BY_COUNT.values():
-        raise FieldFileError(f"{path}: channels must be 'Y' or 'R,G,B', not {header['rif.channels']!r}")
+        raise _fail(path, f"channels must be 'Y' or 'R,G,B', not {header['rif.channels'][:40]!r}")
     precision = _attr(header, "precision", path, str)
     if precision not in PRECISIONS:
-        raise FieldFileError(f"{path}: precision must be one of {PRECISIONS}, not {precision!r}")
+        raise _fail(path, f"precision must be one of {PRECISIONS}, not {precision[:40]!r}")
+    scale = _attr(header, "halfScaleLog2", path, int)
+    _in_range(path, "halfScaleLog2", scale, 0, MAX_SCALE_LOG2 if precision == "half" else 0)
+    imax = _attr(header, "imax", path, np.ndarray, (2,), "f")
+    _in_range(path, "imax", float(imax[0]), 1e-300, MAX_IMAX)
+    light_kind = _attr(header, "lightKind", path, str, default="point")
+    if light_kind not in LIGHT_KINDS:
+        raise _fail(path, f"header attribute 'rif.lightKind' must be one of {LIGHT_KINDS}, not {light_kind[:40]!r}")
     (x0, y0), (x1, y1) = header["dataWindow"]
-    imax = _attr(header, "imax", path, np.ndarray, (2,))
     try:
-        camera = Camera(_attr(header, "K", path, np.ndarray, (3, 3)),
-                        _attr(header, "R", path, np.ndarray, (3, 3)),
-                        _attr(header, "C", path, np.ndarray, (3,)), x1 - x0 + 1, y1 - y0 + 1)
+        grid = _grid(header, path)
+        camera = Camera(_attr(header, "K", path, np.ndarray, (3, 3), "f"),
+                        _attr(header, "R", path, np.ndarray, (3, 3), "f"),
+                        _attr(header, "C", path, np.ndarray, (3,), "f"), x1 - x0 + 1, y1 - y0 + 1)
     except FieldError as exc:
-        raise FieldFileError(f"{path}: {exc}") from None
-    try:
-        meta = json.loads(_attr(header, "meta", path, str))
-    except json.JSONDecodeError:
-        raise FieldFileError(f"{path}: header attribute 'rif.meta' is not JSON") from None
+        raise _fail(path, str(exc)) from None
     names = {ch.name for ch in header["channels"]}
     return {
         "grid": grid, "camera": camera, "i_max": float(imax[0]), "channels": channels,
-        "precision": precision, "scale_log2": _attr(header, "halfScaleLog2", path, int),
-        "has_depth": "Z" in names, "has_mask": "mask" in names, "meta": meta,
-        "light_kind": _attr(header, "lightKind", path, str),
+        "precision": precision, "scale_log2": scale, "has_depth": "Z" in names,
+        "has_mask": "mask" in names, "meta": _meta(header, path), "light_kind": light_kind,
     }
 
 
-def read_field(path: str | os.PathLike) -> Field:
-    """Read and validate a field file; every problem is a one-line FieldFileError."""
-    path = Path(path)
-    info, header = read_header(path)
+def _check_channels(info: dict, layout, path: Path) -> None:
+    """The declared grid, channels and precision against the channels the file holds,
+    and the memory reading it would take against the budget, before any allocation."""
     grid, camera, names = info["grid"], info["camera"], info["channels"]
+    present = dict(layout.channels)
+    extra = {name: present.pop(name) for name in ("Z", "mask") if name in present}
+    declared = grid.count * len(names)
+    if len(present) != declared:
+        raise _fail(path, f"the header declares a {grid.nq}x{grid.nr} grid of {','.join(names)} "
+                          f"({declared} sample channels) but the file has {len(present)}")
     expected = {_layer(j, i, c) for j in range(grid.nr) for i in range(grid.nq) for c in names}
-    present = {ch.name for ch in header["channels"]} - {"Z", "mask"}
-    if present != expected:
-        missing, extra = sorted(expected - present), sorted(present - expected)
-        what = f"missing {len(missing)} sample channels (first {missing[0]})" if missing else ""
-        what += ("; " if what and extra else "") + (f"unexpected channels {extra[:3]}" if extra else "")
-        raise FieldFileError(f"{path}: channels do not match the {grid.nq}x{grid.nr} grid: {what}")
+    if set(present) != expected:
+        missing, unexpected = sorted(expected - set(present)), sorted(set(present) - expected)
+        raise _fail(path, f"channels do not match the {grid.nq}x{grid.nr} grid: missing "
+                          f"{missing[0] if missing else 'none'}, unexpected {unexpected[:3]}")
+    want = _EXR_TYPES[info["precision"]]
+    bad = next((n for n, t in present.items() if t != want), None)
+    if bad is not None:
+        raise _fail(path, f"sample channel {bad} is not stored as {info['precision']} (rif.precision)")
+    for name, t in ((n, extra[n]) for n in extra):
+        if t != (_DEPTH_TYPE if name == "Z" else _MASK_TYPE):
+            raise _fail(path, f"channel {name} must be {'FLOAT' if name == 'Z' else 'UINT'}")
+    # reading holds the library's copy of every channel and the float32 samples
+    per_pixel = sum(PIXEL_BYTES[t] for t in layout.channels.values()) + 4 * declared
+    check_bytes(float(per_pixel) * camera.width * camera.height, f"{path} ({grid.nq}x{grid.nr} lights "
+                f"of {camera.width}x{camera.height} pixels)")
+
+
+def read_field(path: str | os.PathLike) -> Field:
+    """Read and validate a field file; every problem is a one-line FieldFileError.
+
+    Every chunk is checked (:func:`rif.io.exr.scan` with ``verify``) before the library
+    decodes it; samples must be finite, ``Z`` must be > 0 or ``inf`` (nothing seen)
+    and finite on the mask, ``mask`` must hold 0/1.
+    """
+    path = Path(path)
+    info, _ = read_header(path, verify=True)
+    grid, camera, names = info["grid"], info["camera"], info["channels"]
     try:
-        with OpenEXR.File(str(path), separate_channels=True) as exr:
+        with quiet(), OpenEXR.File(str(path), separate_channels=True) as exr:
             pixels = {name: ch.pixels for name, ch in exr.channels().items()}
     except Exception as exc:
-        raise FieldFileError(f"{path}: truncated or corrupt pixel data ({' '.join(str(exc).split())})") from None
+        raise _fail(path, f"corrupt pixel data ({' '.join(str(exc).split())})") from None
     h, w = camera.height, camera.width
     samples = np.empty((grid.nr, grid.nq, h, w, len(names)), np.float32)
-    scale = np.float32(2.0 ** info["scale_log2"])
     for j in range(grid.nr):
         for i in range(grid.nq):
             for k, c in enumerate(names):
-                samples[j, i, :, :, k] = pixels[_layer(j, i, c)]
+                samples[j, i, :, :, k] = pixels.pop(_layer(j, i, c))
             if not np.all(np.isfinite(samples[j, i])):
                 bad = int(np.count_nonzero(~np.isfinite(samples[j, i])))
-                raise FieldFileError(f"{path}: sample (i={i}, j={j}) holds {bad} NaN/Inf values")
-    if scale != 1:
-        samples *= scale
-    depth = pixels["Z"].astype(np.float32) if "Z" in pixels else None
-    mask = pixels["mask"].astype(bool) if "mask" in pixels else None
-    if depth is not None:
-        seen = mask if mask is not None else np.ones((h, w), bool)
-        if np.any(~np.isfinite(depth[seen])) or np.any(depth[seen] <= 0):
-            raise FieldFileError(f"{path}: depth channel Z must be finite and > 0 on covered pixels")
+                raise _fail(path, f"sample (i={i}, j={j}) holds {bad} NaN/Inf values")
+    if info["scale_log2"]:
+        samples *= np.float32(2.0 ** info["scale_log2"])
+        if not np.all(np.isfinite(samples)):
+            raise _fail(path, f"rif.halfScaleLog2 {info['scale_log2']} overflows the float32 samples")
+    depth, mask = _depth_and_mask(pixels, path)
     meta = dict(info["meta"], precision=info["precision"])
-    return Field(samples, grid, camera, info["i_max"], depth=depth, mask=mask, meta=meta,
-                 light_kind=info["light_kind"])
+    try:
+        return Field(samples, grid, camera, info["i_max"], depth=depth, mask=mask, meta=meta,
+                     light_kind=info["light_kind"])
+    except FieldError as exc:
+        raise _fail(path, str(exc)) from None
+
+
+def _depth_and_mask(pixels: dict, path: Path) -> tuple[np.ndarray | None, np.ndarray | None]:
+    mask = None
+    if "mask" in pixels:
+        raw = pixels["mask"]
+        if np.any(raw > 1):
+            raise _fail(path, f"channel mask must hold 0 or 1, not {int(raw.max())}")
+        mask = raw.astype(bool)
+    depth = pixels["Z"].astype(np.float32) if "Z" in pixels else None
+    if depth is not None:
+        if np.any(np.isnan(depth)) or np.any(depth <= 0):
+            raise _fail(path, "depth channel Z must be > 0 (or inf where nothing is seen), with no NaN")
+        if mask is not None and not np.all(np.isfinite(depth[mask])):
+            raise _fail(path, "depth channel Z must be finite on covered (mask = 1) pixels")
+    return depth, mask

@@ -79,11 +79,11 @@ def _nan_depth(ch):
 
 BAD = {
     "missing attribute": ({"drop": ["rif.gridSpacing"]}, "missing header attribute 'rif.gridSpacing'"),
-    "bad attribute": ({"header": {"rif.gridSpacing": "wide"}}, "'rif.gridSpacing' is malformed"),
-    "negative spacing": ({"header": {"rif.gridSpacing": np.array([-0.1, 0.2])}}, "dq must be > 0"),
-    "empty grid": ({"header": {"rif.gridSize": np.array([0, 4], np.int32)}}, "grid is empty"),
-    "size mismatch": ({"header": {"rif.gridSize": np.array([6, 4], np.int32)}}, "do not match"),
-    "missing sample": ({"channels": _drop_sample}, "missing 1 sample channels"),
+    "bad attribute": ({"header": {"rif.gridSpacing": "wide"}}, "'rif.gridSpacing' must be 2 finite floats"),
+    "negative spacing": ({"header": {"rif.gridSpacing": np.array([-0.1, 0.2])}}, "'rif.gridSpacing' must be in"),
+    "empty grid": ({"header": {"rif.gridSize": np.array([0, 4], np.int32)}}, "'rif.gridSize' must be in"),
+    "size mismatch": ({"header": {"rif.gridSize": np.array([6, 4], np.int32)}}, "declares a 6x4 grid"),
+    "missing sample": ({"channels": _drop_sample}, "but the file has"),
     "nan sample": ({"channels": _nan}, "NaN/Inf"),
     "not a field": ({"drop": ["rif.format"]}, "not a rif field file"),
     "future version": ({"header": {"rif.version": 2}}, "field file version 2 is not supported"),
@@ -128,8 +128,8 @@ def test_truncated_and_garbage_files(tmp_path, capsys):
     data = good.read_bytes()
     (tmp_path / "cut.exr").write_bytes(data[: len(data) * 2 // 3])
     (tmp_path / "junk.exr").write_bytes(b"not an exr at all")
-    # info reads only the header: the cut file's header is whole (0), the others have none (2)
-    for name, info_code in (("cut.exr", 0), ("junk.exr", 2), ("absent.exr", 2)):
+    # info checks the header and the chunk table against the file size: all three give 2
+    for name, info_code in (("cut.exr", 2), ("junk.exr", 2), ("absent.exr", 2)):
         with pytest.raises(FieldFileError):
             read_field(tmp_path / name)
         assert main(["info", str(tmp_path / name)]) == info_code, name
