@@ -12,14 +12,20 @@ the same field), so no depth can be recovered from one; the command says so (exi
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import replace
 from pathlib import Path
 
+from rif.core.layers import MAX_LAYERS
 from rif.errors import InputError
+from rif.numbers import parse_integer, parse_number
+from rif.io.atomic import atomic_paths, check_target
 from rif.io.fieldfile import PRECISIONS
 
 from ._common import TOLERANCE, add_json, emit, integer_type, number_type, progress_enabled
+
+Z_RANGE = (1e-6, 1e6)  # distances (scene units) the layer formulas handle in float64
 
 
 def register(subparsers) -> None:
@@ -56,24 +62,23 @@ def parse_layers(text: str) -> int | str:
     if text.strip().lower() == "auto":
         return "auto"
     try:
-        n = int(text)
-    except ValueError:
-        n = 0
-    if n < 1:
-        raise InputError(f"--layers must be 'auto' or a layer count >= 1, not {text!r}")
-    return n
+        return parse_integer(text, "--layers count", 1, MAX_LAYERS)
+    except InputError:
+        raise InputError(f"--layers must be 'auto' or a layer count in [1, {MAX_LAYERS}], not {text!r}") from None
 
 
 def parse_zrange(text: str | None) -> tuple[float, float] | None:
+    """``ZMIN,ZMAX``: distances to the qr plane in [1e-6, 1e6], ``ZMAX`` may be ``inf``."""
     if text is None:
         return None
-    try:
-        lo, hi = (float(v) for v in text.split(","))
-    except ValueError:
-        raise InputError(f"--zrange must be ZMIN,ZMAX (two numbers), not {text!r}") from None
-    if not (0 < lo < hi) or lo == float("inf"):
-        raise InputError(f"--zrange needs 0 < ZMIN < ZMAX (distances to the qr plane; ZMAX may "
-                         f"be inf for --layers auto), not {text!r}")
+    parts = text.split(",")
+    if len(parts) != 2:
+        raise InputError(f"--zrange must be ZMIN,ZMAX (two plain numbers, ZMAX may be inf), not {text!r}")
+    lo = parse_number(parts[0], "--zrange ZMIN", *Z_RANGE)
+    hi = math.inf if parts[1] in ("inf", "+inf") else parse_number(parts[1], "--zrange ZMAX", *Z_RANGE)
+    if not lo < hi:
+        raise InputError(f"--zrange needs ZMIN < ZMAX (distances to the qr plane; ZMAX may be inf "
+                         f"for --layers auto), not {text!r}")
     return lo, hi
 
 
@@ -83,9 +88,12 @@ def _check_outputs(args) -> None:
         raise InputError(f"{out}: the output field must end in .exr")
     if args.confidence is not None and Path(args.confidence).suffix.lower() not in (".exr", ".png"):
         raise InputError(f"{args.confidence}: the confidence map must end in .exr or .png")
-    for path in (out, Path(args.confidence) if args.confidence else None):
-        if path is not None and not (path.parent if str(path.parent) else Path(".")).is_dir():
-            raise InputError(f"cannot write {path}: folder {path.parent} does not exist")
+    for path in _outputs(args):
+        check_target(path)
+
+
+def _outputs(args) -> list[str]:
+    return [args.out] + ([args.confidence] if args.confidence is not None else [])
 
 
 def _reference(field, result) -> dict | None:
@@ -147,9 +155,10 @@ def run(args) -> int:
                 depth_recovery=dict(settings, undetermined=summary["undetermined"]))
     meta.pop("precision", None)
     precision = args.precision or field.meta.get("precision", "float")
-    write_field(args.out, replace(field, depth=result.depth, meta=meta), precision=precision)
-    if args.confidence is not None:
-        write_image(args.confidence, result.confidence, 1.0)
+    with atomic_paths(_outputs(args)) as staged:  # both written before either is replaced
+        write_field(staged[0], replace(field, depth=result.depth, meta=meta), precision=precision)
+        if args.confidence is not None:
+            write_image(staged[1], result.confidence, 1.0)
     figures = {"field": str(args.field), "out": str(args.out), "confidence_map": args.confidence,
                **summary, "seconds": seconds, "layer_source": layers.source,
                "subdivide": subdivide, "shadow_greylevels": shadow, "trim": args.trim,

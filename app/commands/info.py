@@ -1,10 +1,15 @@
-"""``rif info FIELD``: what a field file holds."""
+"""``rif info FIELD [--verify]``: what a field file holds.
+
+The header and the file's structure are checked (every chunk's offset and leader
+against the file size: a truncated file says so). ``--verify`` also reads and
+validates every sample (decompression, NaN/Inf, depth, mask): a full read.
+"""
 
 from __future__ import annotations
 
 import os
 
-from rif.io.fieldfile import read_header
+from rif.io.fieldfile import read_field, read_header
 
 from ._common import add_json, emit
 
@@ -12,12 +17,16 @@ from ._common import add_json, emit
 def register(subparsers) -> None:
     p = subparsers.add_parser("info", help="describe a field file", description=__doc__)
     p.add_argument("field", help="a field file (.exr) written by `rif synth`")
+    p.add_argument("--verify", action="store_true",
+                   help="read and validate every sample too (as relight would), not only the header")
     add_json(p)
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     info, _ = read_header(args.field)
+    if args.verify:
+        read_field(args.field)  # every problem is one line and exit 2
     g, cam = info["grid"], info["camera"]
     figures = {
         "path": str(args.field),
@@ -34,6 +43,7 @@ def run(args) -> int:
         "sample_bytes": g.count * cam.width * cam.height * len(info["channels"])
         * (2 if info["precision"] == "half" else 4),
         "meta": info["meta"],
+        "verified": bool(args.verify),
     }
     (q0, q1), (r0, r1) = g.q_range, g.r_range
     directional = info["light_kind"] == "directional"
@@ -51,6 +61,8 @@ def run(args) -> int:
         f"I_max       {info['i_max']:g}",
         f"depth       {'yes' if info['has_depth'] else 'no'}; mask {'yes' if info['has_mask'] else 'no'}",
         f"size        {figures['file_bytes']:,} bytes on disk, {figures['sample_bytes']:,} bytes of samples",
+        "checked     " + ("every sample (--verify)" if args.verify
+                             else "header and chunk table (--verify reads every sample)"),
     ])
     emit(args, figures, text)
     return 0

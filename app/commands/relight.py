@@ -34,7 +34,7 @@ import numpy as np
 
 from rif.errors import InputError
 from rif.io.fieldfile import read_field
-from rif.io.images import DISPLAYS, write_image
+from rif.io.images import DISPLAYS, read_exr_channels, write_image
 from rif.core.lights import DirectionalLight, PointLight, needs_depth, needs_depth_message
 from rif.core.metrics import DEFAULT_TOLERANCE
 from rif.core.relight import POLICIES, NumpyRelighter, outside_grid
@@ -133,21 +133,19 @@ def load_field(path: str | Path):
 
 def read_depth_map(path: str | Path, shape: tuple[int, int]) -> np.ndarray:
     """An EXR depth map: channel ``Z`` (or ``Y``), float ``(H, W)`` of ``shape``."""
-    import OpenEXR
-
     path = Path(path)
     if not path.is_file():
         raise InputError(f"--depth {path}: no such file")
     try:
-        with OpenEXR.File(str(path), separate_channels=True) as exr:
-            channels = {n: ch.pixels for n, ch in exr.channels().items()}
-    except Exception as exc:
-        raise InputError(f"--depth {path}: not a readable OpenEXR image "
-                         f"({' '.join(str(exc).split())})") from None
+        channels, _ = read_exr_channels(path, "depth map")
+    except InputError as exc:
+        raise InputError(f"--depth {exc}") from None
     name = next((n for n in ("Z", "Y") if n in channels), None)
     if name is None:
         raise InputError(f"--depth {path}: needs a channel Z or Y, has {sorted(channels)[:6]}")
     depth = np.asarray(channels[name], np.float32)
+    if np.any(np.isnan(depth)) or np.any(depth <= 0):
+        raise InputError(f"--depth {path}: channel {name} must be > 0 (or inf where nothing is seen), no NaN")
     if depth.shape != shape:
         raise InputError(f"--depth {path}: the map is {depth.shape[1]}x{depth.shape[0]} but the "
                          f"field is {shape[1]}x{shape[0]} pixels")

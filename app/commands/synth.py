@@ -24,9 +24,16 @@ import time
 from rif.errors import InputError
 from rif.core.field import LightGrid
 from rif.io.fieldfile import PRECISIONS, write_field
+from rif.limits import check_count
+from rif.numbers import parse_number
 
 from ._common import TOLERANCE, add_json, emit, progress_enabled
 from .compress import add_codec_options, compress_and_write, describe
+
+MAX_SPACING = 1e6  # scene units
+# bytes per light-pixel-channel a synth run holds: the float32 samples, the writer's copy
+# of each channel and the float64 exposure of the light being rendered
+SYNTH_BYTES = 4 + 4 + 8
 
 
 def add_resolution(parser) -> None:
@@ -35,12 +42,17 @@ def add_resolution(parser) -> None:
 
 
 def parse_resolution(text: str | None) -> tuple[int, int] | None:
+    """``WxH`` in plain digits, each >= 1, within the memory budget (rif.scenes.scene)."""
     if text is None:
         return None
-    m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text)
+    m = re.fullmatch(r"([0-9]+)[xX]([0-9]+)", text, re.ASCII)
     if not m or int(m[1]) < 1 or int(m[2]) < 1:
-        raise InputError(f"--resolution must look like 256x192, not {text!r}")
-    return int(m[1]), int(m[2])
+        raise InputError(f"--resolution must look like 256x192 (two whole numbers >= 1), not {text!r}")
+    from rif.scenes.scene import check_resolution
+
+    w, h = int(m[1]), int(m[2])
+    check_resolution(w, h, f"--resolution {text}")
+    return w, h
 
 
 def load_with_resolution(name: str, resolution: str | None):
@@ -119,12 +131,16 @@ def grid_for(scene, spacing: str | None, tolerance: float, gbuf, light_kind: str
                                       light_kind=light_kind)
     else:
         try:
-            step = float(spacing)
-        except ValueError:
-            raise InputError(f"--spacing must be a number, 'auto' or 'paper', not {spacing!r}") from None
+            step = parse_number(spacing, "--spacing", 0.0, MAX_SPACING, lo_open=True)
+        except InputError:
+            raise InputError(f"--spacing must be a number in (0, {MAX_SPACING:g}], 'auto' or 'paper', "
+                             f"not {spacing!r}") from None
         why = {}
-        if not step > 0:
-            raise InputError(f"--spacing must be > 0, not {spacing}")
+    (qa, qb), (ra, rb) = ranges
+    lights = ((qb - qa) / step + 2) * ((rb - ra) / step + 2)  # a float: never overflows
+    h, w = scene.camera.height, scene.camera.width
+    check_count(lights, w * h * scene.channels * SYNTH_BYTES, f"--spacing {spacing} ({lights:.3g} lights "
+                f"of {w}x{h} pixels)")
     grid = LightGrid.covering(*ranges, step)
     return grid, dict(why, spacing_rule=spacing, requested_spacing=step)
 
@@ -163,9 +179,8 @@ def run(args) -> int:
     ranges = _check(args)  # bad input: one line, before any progress
     with ticking("rif synth: scene and sampling bound", show):
         scene, gbuf, grid, why, bound = _plan(args, scene, ranges)
-    if grid.count > 40000:
-        raise InputError(f"the grid would hold {grid.count} lights ({grid.nq}x{grid.nr}); "
-                         "give a larger --spacing or a smaller scene grid")
+    check_count(grid.count, scene.camera.width * scene.camera.height * scene.channels * SYNTH_BYTES,
+                f"{scene.name}'s {grid.nq}x{grid.nr} light grid")
     kind = args.light_kind
     check = sampling_check(grid, bound[0], args.tolerance, kind)
     if check["warning"]:

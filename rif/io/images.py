@@ -8,6 +8,7 @@ error is reported in) or sRGB-encoded for viewing.
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 
@@ -16,7 +17,9 @@ import OpenEXR
 
 from rif.errors import InputError
 from rif.io.atomic import atomic_path
+from rif.io.exr import quiet, scan
 from rif.io.png import encode_png
+from rif.limits import check_count
 
 IMAGE_SUFFIXES = (".exr", ".png")
 DISPLAYS = ("linear", "srgb")
@@ -40,15 +43,19 @@ def write_image(
     suffix = path.suffix.lower()
     if suffix not in IMAGE_SUFFIXES:
         raise InputError(f"{path}: output must end in {' or '.join(IMAGE_SUFFIXES)}, not {suffix!r}")
-    image = np.asarray(image)
+    if not (isinstance(i_max, int | float) and math.isfinite(i_max) and i_max > 0):
+        raise InputError(f"{path}: I_max must be a finite number > 0, not {i_max!r}")
+    with np.errstate(over="ignore", invalid="ignore"):  # overflow is checked right below
+        image = np.asarray(image).astype(np.float32)  # what is stored: check after the cast
     if image.ndim == 2:
         image = image[..., None]
     c = image.shape[-1]
     if c not in (1, 3):
         raise InputError(f"image must have 1 or 3 channels, not {c}")
     if not np.all(np.isfinite(image)):
-        raise ValueError(f"{path}: the image holds NaN or Inf; refusing to write it")
-    with atomic_path(path) as tmp:
+        raise InputError(f"{path}: the image holds NaN or values beyond float32's range (lower the "
+                         "light intensities); refusing to write it")
+    with atomic_path(path) as tmp, quiet():
         if suffix == ".png":
             tmp.write_bytes(encode_png(to_display(image, i_max, display)))
         else:
@@ -67,17 +74,36 @@ def read_image(path: str | os.PathLike) -> tuple[np.ndarray, float | None]:
         raise InputError(f"{path}: no such image file")
     if path.suffix.lower() != ".exr":
         raise InputError(f"{path}: only EXR images hold exposure; PNGs are display-only")
-    try:
-        with OpenEXR.File(str(path), separate_channels=True) as exr:
-            header = dict(exr.header())
-            pixels = {n: ch.pixels.astype(np.float32) for n, ch in exr.channels().items()}
-    except Exception as exc:
-        raise InputError(f"{path}: not a readable OpenEXR image ({' '.join(str(exc).split())})") from None
+    pixels, header = read_exr_channels(path, "image")
     for names in (("R", "G", "B"), ("Y",)):
         if all(n in pixels for n in names):
             image = np.stack([pixels[n] for n in names], axis=-1)
             break
     else:
         raise InputError(f"{path}: needs channels R,G,B or Y, has {sorted(pixels)[:6]}")
+    if not np.all(np.isfinite(image)):
+        raise InputError(f"{path}: the image holds {int(np.count_nonzero(~np.isfinite(image)))} NaN/Inf values")
     imax = header.get("rif.imax")
-    return image, (float(imax[0]) if imax is not None else None)
+    if imax is None:
+        return image, None
+    ok = isinstance(imax, np.ndarray) and imax.shape == (2,) and imax.dtype.kind == "f"
+    if not (ok and math.isfinite(imax[0]) and imax[0] > 0):
+        raise InputError(f"{path}: attribute rif.imax must be 2 floats with I_max finite and > 0, "
+                         f"not {str(imax)[:40]!r}")
+    return image, float(imax[0])
+
+
+def read_exr_channels(path: Path, what: str) -> tuple[dict, dict]:
+    """Every channel of a scanline EXR file (float32 pixels) and its header; the file's
+    structure and every chunk are checked first (:func:`rif.io.exr.scan`) and the
+    budget before anything is allocated, the library's own messages silenced."""
+    layout = scan(path, verify=True)
+    check_count(float(layout.width) * layout.height, 8 * len(layout.channels),
+                f"{path} ({layout.width}x{layout.height} pixels, {len(layout.channels)} channels)")
+    try:
+        with quiet(), OpenEXR.File(str(path), separate_channels=True) as exr:
+            header = dict(exr.header())
+            pixels = {n: ch.pixels.astype(np.float32) for n, ch in exr.channels().items()}
+    except Exception as exc:
+        raise InputError(f"{path}: not a readable OpenEXR {what} ({' '.join(str(exc).split())})") from None
+    return pixels, header

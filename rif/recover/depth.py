@@ -61,6 +61,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rif.limits import check_count
 from rif.core.field import Field
 from rif.core.layers import LayerTable, eq7_table, even_table, representative_depth
 from rif.core.metrics import DEFAULT_TOLERANCE
@@ -85,6 +86,10 @@ FIT_STEPS = 3
 RIDGE = 1e-12
 # Samples x pixels per chunk: the (3, pixels, M) float64 design stays ~25 MB.
 CHUNK_ELEMENTS = 1 << 20
+# float64 arrays of a chunk's shape alive at once in the search (E, lit, the light
+# vectors' three components and the fit's temporaries), and of its candidates' shape
+# (values, scores, depths, brackets): the memory estimate the size budget checks.
+CHUNK_ARRAYS, CANDIDATE_ARRAYS = 12, 8
 # Trim-and-refit rounds (the C-steps of least trimmed squares); on Blinn and Lafortune
 # lobes over a Lambertian base, 3 rounds lift exact-layer hits from 78% (1 round) to 93%.
 TRIM_ROUNDS = 3
@@ -482,6 +487,9 @@ def recover_depth(
     depth, layer = np.full(n, np.inf), np.full(n, -1, np.int16)
     conf, score, determined = np.zeros(n), np.full(n, np.inf), np.zeros(n, bool)
     step = max(1, CHUNK_ELEMENTS // m)
+    # per chunk: (P, M) float64 working arrays, and (P, candidates) ones per stage
+    check_count(step * (m * CHUNK_ARRAYS + (layers.count + 3 * int(subdivide)) * CANDIDATE_ARRAYS), 8,
+                f"the depth search ({layers.count} layers, subdivide {subdivide}, {m} lights)")
     todo = np.flatnonzero(covered)
     for start in range(0, todo.size, step):
         idx = todo[start:start + step]

@@ -52,7 +52,10 @@ class ArrayRelief:
     extent: tuple[float, float]
 
     def __post_init__(self) -> None:
-        a = np.asarray(self.data, dtype=np.float64)
+        a = np.asarray(self.data)
+        if a.dtype.kind not in "iuf" or a.dtype.kind == "b":
+            raise ShapeError(f"a height map must hold numbers, not {a.dtype}")
+        a = a.astype(np.float64)
         if a.ndim != 2 or min(a.shape) < 2 or not np.all(np.isfinite(a)):
             raise ShapeError(f"a height map must be a finite 2-D array of at least 2x2, "
                              f"not {a.shape}")

@@ -66,6 +66,7 @@ import numpy as np
 
 from rif.theory.brdf import BRDF, brdf_from_dict, parse_brdf
 from rif.errors import InputError
+from rif.limits import check_count
 from rif.core.field import Camera, LightGrid
 from rif.scenes.implicit import ArrayRelief, Blob, HeightField, ProceduralRelief
 from rif.resources import resource_dir
@@ -112,6 +113,7 @@ class Scene:
         """The same scene seen at another resolution (same field of view)."""
         if int(width) < 1 or int(height) < 1:
             raise SceneError(f"resolution must be positive, not {width}x{height}")
+        check_resolution(int(width), int(height), f"resolution {width}x{height}")
         return replace(self, camera=self.camera.with_resolution(int(width), int(height)))
 
     def with_grid(self, grid: LightGrid) -> Scene:
@@ -140,6 +142,17 @@ class GBuffer:
     @property
     def shape(self) -> tuple[int, int]:
         return self.depth.shape
+
+
+# float64 values per pixel alive while the G-buffer and one light's exposure are computed
+# (rays, hits, normals, tangents, views, positions and the shapes' temporaries): an estimate
+# that errs high, what the size budget checks a resolution against.
+PIXEL_WORK_BYTES = 40 * 8
+
+
+def check_resolution(width: int, height: int, what: str) -> None:
+    """Refuse a ``width`` x ``height`` image whose rendering would not fit in memory."""
+    check_count(float(width) * float(height), PIXEL_WORK_BYTES, what)
 
 
 def cast(objects, origins, dirs, t_min: float = 0.0, t_max: float = np.inf):
@@ -209,6 +222,12 @@ def load_scene(name_or_path: str | Path) -> Scene:
     return _build(_Table(data, "", path), path)
 
 
+# Magnitudes a scene's numbers may have: coordinates and vectors (scene units), and
+# scalars (I_max, radii, scales); beyond them squared distances overflow float64.
+MAX_VALUE = 1e6
+MAX_NUMBER = 1e12
+
+
 class _Table:
     """A TOML table with checked accessors; errors name ``file: location.key``."""
 
@@ -233,8 +252,8 @@ class _Table:
 
     def number(self, key: str, default=_MISSING, lo=None, positive=False, hi=None) -> float:
         v = self.raw(key, default)
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-            raise self.error(key, f"must be a finite number, not {v!r}")
+        if isinstance(v, bool) or not isinstance(v, int | float) or not abs(v) <= MAX_NUMBER:
+            raise self.error(key, f"must be a number in [-{MAX_NUMBER:g}, {MAX_NUMBER:g}], not {v!r}")
         if positive and not v > 0:
             raise self.error(key, f"must be > 0, not {v!r}")
         if lo is not None and v < lo:
@@ -256,9 +275,10 @@ class _Table:
     def vector(self, key: str, n: int, default=_MISSING) -> np.ndarray:
         v = self.raw(key, default)
         ok = isinstance(v, list | tuple) and len(v) == n and all(
-            isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) for x in v)
+            isinstance(x, int | float) and not isinstance(x, bool) and abs(x) <= MAX_VALUE for x in v)
         if not ok:
-            raise self.error(key, f"must be a list of {n} finite numbers, not {v!r}")
+            raise self.error(key, f"must be a list of {n} numbers in [-{MAX_VALUE:g}, {MAX_VALUE:g}], "
+                                  f"not {str(v)[:80]}")
         return np.array(v, dtype=np.float64)
 
     def string(self, key: str, default=_MISSING) -> str:
@@ -316,6 +336,10 @@ def _build(top: _Table, path: Path) -> Scene:
 def _camera(t: _Table) -> Camera:
     width = t.integer("width", lo=1)
     height = t.integer("height", lo=1)
+    try:
+        check_resolution(width, height, f"x height {width}x{height}")
+    except InputError as exc:
+        raise t.error("width", str(exc)) from None
     pos = t.vector("position", 3)
     if pos[2] > 0:
         raise t.error("position", f"z must be <= 0 (the camera is on the qr plane's near side), "
@@ -454,9 +478,12 @@ def _heightfield(t: _Table, mat, tangent, names, base) -> HeightField:
 
 def _blob(t: _Table, mat, tangent, names, base) -> Blob:
     balls = t.raw("balls")
-    rows_ok = isinstance(balls, list) and all(isinstance(b, list) and len(b) == 5 for b in balls)
+    rows_ok = isinstance(balls, list) and all(isinstance(b, list) and len(b) == 5 and all(
+        isinstance(x, int | float) and not isinstance(x, bool) and abs(x) <= MAX_VALUE for x in b)
+        for b in balls)
     if not (rows_ok and balls):
-        raise t.error("balls", f"must be a list of [cx, cy, cz, sigma, weight], not {balls!r}")
+        raise t.error("balls", f"must be a list of [cx, cy, cz, sigma, weight] numbers in [-{MAX_VALUE:g}, "
+                               f"{MAX_VALUE:g}], not {str(balls)[:80]}")
     blob = Blob(np.array(balls, dtype=np.float64), t.number("threshold", 0.5, positive=True),
                 mat, tangent)
     if "z_min" in t.data:

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from rif.numbers import parse_number
 from rif.errors import InputError
 
 T_TOL = 1e-12  # bisection stops when the bracket is below this (times max(1, t))
@@ -393,6 +394,9 @@ def _barycentric(p, e1, e2) -> tuple[np.ndarray, np.ndarray]:
     return (d22 * p1 - d12 * p2) / den, (d11 * p2 - d12 * p1) / den
 
 
+MAX_OBJ_COORDINATE = 1e6  # scene units
+
+
 def read_obj(path) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
     """Read an OBJ file: ``(vertices (V,3), faces (F,3), normals (Vn,3) | None,
     normal_faces (F,3) | None)``. Polygons are fan-triangulated; ``v``, ``v/vt``,
@@ -407,10 +411,12 @@ def read_obj(path) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarra
         if not parts:
             continue
         try:
-            if parts[0] == "v":
-                verts.append([float(x) for x in parts[1:4]])
-            elif parts[0] == "vn":
-                norms.append([float(x) for x in parts[1:4]])
+            if parts[0] in ("v", "vn"):
+                xyz = [parse_number(x, "coordinate", -MAX_OBJ_COORDINATE, MAX_OBJ_COORDINATE)
+                       for x in parts[1:4]]
+                if len(xyz) != 3:
+                    raise ValueError("needs x y z")
+                (verts if parts[0] == "v" else norms).append(xyz)
             elif parts[0] == "f":
                 refs = [p.split("/") for p in parts[1:]]
                 vi = [_obj_index(r[0], len(verts)) for r in refs]
@@ -418,8 +424,9 @@ def read_obj(path) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarra
                 for k in range(1, len(vi) - 1):
                     faces.append([vi[0], vi[k], vi[k + 1]])
                     nfaces.append([ni[0], ni[k], ni[k + 1]])
-        except (ValueError, IndexError):
-            raise ShapeError(f"{path}:{lineno}: cannot read OBJ line {line.strip()!r}") from None
+        except (ValueError, IndexError):  # NumberError is a ValueError too
+            raise ShapeError(f"{path}:{lineno}: cannot read OBJ line {line.strip()[:60]!r} "
+                             f"('v'/'vn' need 3 numbers in [-1e6, 1e6], 'f' valid indices)") from None
     if not faces:
         raise ShapeError(f"{path}: no faces (an OBJ mesh needs 'v' and 'f' lines)")
     v, f = np.array(verts, np.float64), np.array(faces, np.int64)

@@ -66,6 +66,9 @@ def surface(scene: Scene, gbuf: GBuffer) -> Surface:
     v = gbuf.view.reshape(-1, 3)
     nv = np.einsum("ij,ij->i", n, v)
     pix = np.nonzero(gbuf.coverage.ravel() & (nv > 0))[0]
+    if pix.size == 0:
+        raise InputError(f"nothing of the scene {scene.name!r} is visible from the camera (no pixel "
+                         "sees a surface facing it): check the camera and the objects' positions")
     pix = pix[np.argsort(gbuf.material.ravel()[pix], kind="stable")]
     n, v = n[pix], v[pix]
     t = gbuf.tangent.reshape(-1, 3)[pix]

@@ -39,6 +39,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from rif.errors import InputError
+from rif.numbers import parse_number
 
 __all__ = [
     "BRDF", "GLOSSY", "HESS_X_MIN", "BRDFError", "BlinnPhong", "Lafortune", "Lambert",
@@ -153,14 +154,23 @@ def _outer(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------- parameters
 
 
+# The largest magnitude of any BRDF parameter: beyond it values, derivatives and the
+# bound search's matrices overflow float64.
+MAX_PARAMETER = 1e6
+# The most Lafortune lobes a BRDF may have: the bound search's time grows with the lobe
+# count (16 lobes: 13 s for `rif bound --zmin 1.8` on a shared 2-core machine; 300: minutes).
+MAX_LOBES = 16
+
+
 def _num(model: str, what: str, value: Any, lo: float | None = None, strict: bool = False,
          hi: float | None = None) -> float:
     """``value`` as a finite float within bounds, or a BRDFError naming it."""
     if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
         raise BRDFError(f"{model}: {what} must be a number, not {value!r}")
     x = float(value)
-    if not math.isfinite(x):
-        raise BRDFError(f"{model}: {what} must be finite, not {value!r}")
+    if not abs(x) <= MAX_PARAMETER:
+        raise BRDFError(f"{model}: {what} must be finite and within [-{MAX_PARAMETER:g}, "
+                        f"{MAX_PARAMETER:g}], not {value!r}")
     if lo is not None and (x <= lo if strict else x < lo):
         raise BRDFError(f"{model}: {what} must be {'>' if strict else '>='} {lo:g}, not {x!r}")
     if hi is not None and x > hi:
@@ -270,6 +280,9 @@ class Lafortune(BRDF):
         if isinstance(lobes, str | bytes) or not isinstance(lobes, Sequence) or not lobes:
             raise BRDFError(f"lafortune: lobes must be a non-empty list of [CX, CY, CZ, K], "
                             f"not {lobes!r}")
+        if len(lobes) > MAX_LOBES:
+            raise BRDFError(f"lafortune: at most {MAX_LOBES} lobes are supported (the bound search's "
+                            f"time grows with every lobe), not {len(lobes)}")
         out = []
         for i, lobe in enumerate(lobes):
             if isinstance(lobe, str | bytes) or not isinstance(lobe, Sequence) or len(lobe) != 4:
@@ -483,15 +496,18 @@ def _floats(model: str, text: str, spec: str) -> list[float]:
     out = []
     for tok in text.split(","):
         try:
-            out.append(float(tok))
-        except ValueError:
-            msg = f"{model}: cannot read {tok.strip()!r} as a number in {spec!r}"
+            out.append(parse_number(tok.strip(), "x"))
+        except InputError:
+            msg = f"{model}: cannot read {tok.strip()!r} as a plain decimal number in {spec!r}"
             raise BRDFError(msg) from None
     return out
 
 
 def _parse_lobes(body: str, spec: str) -> tuple:
     lobes = []
+    if body.count(";") >= MAX_LOBES:
+        raise BRDFError(f"lafortune: at most {MAX_LOBES} lobes are supported (the bound search's "
+                        f"time grows with every lobe), not {body.count(';') + 1}")
     for group in body.split(";"):
         nums = _floats("lafortune", group, spec) if group.count(",") == 3 else None
         if nums is None:
