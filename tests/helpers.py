@@ -27,3 +27,20 @@ def random_field(rng: np.random.Generator, nq=5, nr=4, w=12, h=9, c=3, depth=Fal
     if d is not None and m is not None:
         d[~m] = np.inf
     return rif.Field(samples, grid, cam, i_max=float(scale), depth=d, mask=m, meta={"test": True})
+
+
+def rewrite_exr(src, dst, *, header=None, drop=(), channels=None) -> None:
+    """Copy the EXR ``src`` to ``dst`` with header entries replaced (``header``) or removed
+    (``drop``) and the channel dict passed through ``channels`` (a function)."""
+    import OpenEXR
+
+    with OpenEXR.File(str(src), separate_channels=True) as exr:
+        h = dict(exr.header())
+        ch = {n: c.pixels.copy() for n, c in exr.channels().items()}
+    h = {k: v for k, v in h.items() if k not in ("channels", "dataWindow", "displayWindow")}
+    for key in drop:
+        h.pop(key, None)
+    h.update(header or {})
+    ch = channels(ch) if channels else ch
+    with OpenEXR.File(h, ch) as exr:
+        exr.write(str(dst))

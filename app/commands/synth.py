@@ -23,14 +23,13 @@ import time
 
 from rif.errors import InputError
 from rif.core.field import LightGrid
-from rif.io.fieldfile import PRECISIONS, write_field
+from rif.io.fieldfile import PRECISIONS, SPACING_RANGE, write_field
 from rif.limits import check_count
 from rif.numbers import parse_number
 
 from ._common import TOLERANCE, add_json, emit, progress_enabled
 from .compress import add_codec_options, compress_and_write, describe
 
-MAX_SPACING = 1e6  # scene units
 # bytes per light-pixel-channel a synth run holds: the float32 samples, the writer's copy
 # of each channel and the float64 exposure of the light being rendered
 SYNTH_BYTES = 4 + 4 + 8
@@ -131,10 +130,10 @@ def grid_for(scene, spacing: str | None, tolerance: float, gbuf, light_kind: str
                                       light_kind=light_kind)
     else:
         try:
-            step = parse_number(spacing, "--spacing", 0.0, MAX_SPACING, lo_open=True)
+            step = parse_number(spacing, "--spacing", *SPACING_RANGE)
         except InputError:
-            raise InputError(f"--spacing must be a number in (0, {MAX_SPACING:g}], 'auto' or 'paper', "
-                             f"not {spacing!r}") from None
+            raise InputError(f"--spacing must be a number in [{SPACING_RANGE[0]:g}, {SPACING_RANGE[1]:g}], "
+                             f"'auto' or 'paper', not {spacing!r}") from None
         why = {}
     (qa, qb), (ra, rb) = ranges
     lights = ((qb - qa) / step + 2) * ((rb - ra) / step + 2)  # a float: never overflows

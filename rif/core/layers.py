@@ -51,6 +51,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from rif.numbers import NumberError, parse_integer
 from rif.core.field import Camera, Field
 from rif.core.metrics import DEFAULT_TOLERANCE
 from rif.core.relight import depth_along_rays
@@ -251,8 +252,8 @@ def parse_layers(text: str | int) -> str | int:
         if word in ("auto", "exact"):
             return word
         try:
-            n = int(word)
-        except ValueError:
+            n = parse_integer(word, "--layers")
+        except NumberError:
             n = 0
     if not 1 <= n <= MAX_LAYERS:
         raise LayerModeError(f"--layers must be 'auto', 'exact' or a count N in [1, {MAX_LAYERS}], "

@@ -223,7 +223,7 @@ def _grid(header: dict, path: Path) -> LightGrid:
 
 def _describe(header: dict, path: Path) -> dict:
     fmt = header.get("rif.format")
-    if fmt != FORMAT:
+    if not (isinstance(fmt, str) and fmt == FORMAT):
         raise _fail(path, f"not a rif field file (header 'rif.format' is {str(fmt)[:40]!r})")
     version = _attr(header, "version", path, int)
     if version != VERSION:
@@ -241,7 +241,7 @@ def _describe(header: dict, path: Path) -> dict:
     _in_range(path, "halfScaleLog2", scale, 0, MAX_SCALE_LOG2 if precision == "half" else 0)
     imax = _attr(header, "imax", path, np.ndarray, (2,), "f")
     _in_range(path, "imax", float(imax[0]), 1e-300, MAX_IMAX)
-    light_kind = _attr(header, "lightKind", path, str, default="point")
+    light_kind = _attr(header, "lightKind", path, str)
     if light_kind not in LIGHT_KINDS:
         raise _fail(path, f"header attribute 'rif.lightKind' must be one of {LIGHT_KINDS}, not {light_kind[:40]!r}")
     (x0, y0), (x1, y1) = header["dataWindow"]

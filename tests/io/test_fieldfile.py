@@ -10,7 +10,7 @@ import rif
 from app.cli import main
 from rif.io.fieldfile import FieldFileError, read_field, write_field
 
-from tests.helpers import fresh_rng, random_field
+from tests.helpers import fresh_rng, random_field, rewrite_exr
 
 HALF_REL = 2.0**-11  # half has 11 significant bits: round-to-nearest relative error <= 2^-11
 
@@ -39,19 +39,6 @@ def test_half_round_trip_within_rounding(tmp_path, scale):
     big = field.samples > scale * 1e-3  # away from half's subnormals
     assert rel[big].max() <= HALF_REL, rel[big].max()
     assert back.meta["precision"] == "half"
-
-
-def _rewrite(src, dst, *, header=None, drop=(), channels=None):
-    with OpenEXR.File(str(src), separate_channels=True) as exr:
-        h = dict(exr.header())
-        ch = {n: c.pixels.copy() for n, c in exr.channels().items()}
-    h = {k: v for k, v in h.items() if k not in ("channels", "dataWindow", "displayWindow")}
-    for key in drop:
-        h.pop(key, None)
-    h.update(header or {})
-    ch = channels(ch) if channels else ch
-    with OpenEXR.File(h, ch) as exr:
-        exr.write(str(dst))
 
 
 def _nan(ch):
@@ -87,18 +74,17 @@ BAD = {
     "nan sample": ({"channels": _nan}, "NaN/Inf"),
     "not a field": ({"drop": ["rif.format"]}, "not a rif field file"),
     "future version": ({"header": {"rif.version": 2}}, "field file version 2 is not supported"),
-    "version as text": ({"header": {"rif.version": "1"}}, "'rif.version' is malformed"),
+    "version as text": ({"header": {"rif.version": "1"}}, "'rif.version' must be an integer"),
     "missing version": ({"drop": ["rif.version"]}, "missing header attribute 'rif.version'"),
     "other qr plane": ({"header": {"rif.qrPlane": "x=0"}}, "unsupported qr plane 'x=0'"),
     "missing qr plane": ({"drop": ["rif.qrPlane"]}, "missing header attribute 'rif.qrPlane'"),
     "double precision": ({"header": {"rif.precision": "double"}}, "precision must be one of"),
     "missing precision": ({"drop": ["rif.precision"]}, "missing header attribute 'rif.precision'"),
     "two channels": ({"header": {"rif.channels": "R,G"}}, "channels must be 'Y' or 'R,G,B', not 'R,G'"),
-    "grey header, rgb pixels": ({"header": {"rif.channels": "Y"}}, "do not match"),
-    "negative depth": ({"channels": _negative_depth}, "depth channel Z must be finite and > 0"),
-    "nan depth": ({"channels": _nan_depth}, "depth channel Z must be finite and > 0"),
-    # refused by the Field model (a FieldError, also exit 2), not by the reader
-    "unknown light kind": ({"header": {"rif.lightKind": "spot"}}, "light_kind must be one of", rif.FieldError),
+    "grey header, rgb pixels": ({"header": {"rif.channels": "Y"}}, "but the file has"),
+    "negative depth": ({"channels": _negative_depth}, "depth channel Z must be > 0"),
+    "nan depth": ({"channels": _nan_depth}, "depth channel Z must be > 0"),
+    "unknown light kind": ({"header": {"rif.lightKind": "spot"}}, "'rif.lightKind' must be one of"),
     "missing light kind": ({"drop": ["rif.lightKind"]}, "missing header attribute 'rif.lightKind'"),
 }
 
@@ -110,7 +96,7 @@ def test_bad_field_files_give_one_line_and_exit_2(tmp_path, capsys, case):
     write_field(good, random_field(rng))
     bad = tmp_path / "bad.exr"
     kwargs, message, *error = BAD[case]
-    _rewrite(good, bad, **kwargs)
+    rewrite_exr(good, bad, **kwargs)
     with pytest.raises(error[0] if error else FieldFileError, match=message.replace("(", r"\(")):
         read_field(bad)
     out = tmp_path / "existing.png"
