@@ -6,7 +6,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test report screenshots lint clean mutate
+.PHONY: demo test fuzz report screenshots lint clean mutate
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -19,6 +19,12 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(PY) -m pytest -q
+
+# The fuzz suite at full size: every fuzz test's cases x FUZZ_SCALE (about 10,800 cases
+# at the default 30); the last line is the summary (cases, failures, memory, time).
+FUZZ_SCALE ?= 30
+fuzz: $(STAMP)
+	RIF_FUZZ_SCALE=$(FUZZ_SCALE) $(PY) -m pytest -q -p no:cacheprovider tests -k fuzz
 
 report: $(STAMP)
 	$(VENV)/bin/rif bench report --out docs/report --readme README.md

@@ -70,3 +70,17 @@ def gl_or_none(request):
         yield None
     else:
         yield request.getfixturevalue("gl_ctx")
+
+
+def pytest_terminal_summary(terminalreporter):
+    """One summary line for the fuzz cases this session ran (tests/fuzz.py)."""
+    import sys
+
+    fuzz = sys.modules.get("tests.fuzz")
+    if fuzz is not None and fuzz.TOTALS["cases"]:
+        t = fuzz.TOTALS
+        terminalreporter.write_line(
+            f"fuzz: {t['cases']} cases, {t['failures']} failures; worst peak "
+            f"{t['worst_extra_bytes'] / 2**20:+.0f} MiB against the valid case (limit "
+            f"{fuzz.MEMORY_MARGIN // 2**20} MiB), slowest case {t['slowest_s']:.2f} s "
+            f"(timeout {fuzz.CASE_TIMEOUT:g} s)")
