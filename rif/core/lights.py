@@ -124,7 +124,7 @@ def needs_depth_message(light_kind: str = "point") -> str:
 
 # Ranges every light spec is checked against before any arithmetic: beyond them the
 # float32 images overflow (intensity) or squared distances do (coordinates).
-MAX_COORDINATE = 1e6  # scene units
+MAX_COORDINATE = 1e12  # scene units: squared distances stay far inside float32
 MAX_INTENSITY = 1e12  # W/sr (sample lights are 1)
 
 

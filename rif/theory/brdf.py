@@ -498,7 +498,7 @@ def _floats(model: str, text: str, spec: str) -> list[float]:
         try:
             out.append(parse_number(tok.strip(), "x"))
         except InputError:
-            msg = f"{model}: cannot read {tok.strip()!r} as a plain decimal number in {spec!r}"
+            msg = f"{model}: cannot read {tok.strip()!r} as a number (plain decimals only) in {spec!r}"
             raise BRDFError(msg) from None
     return out
 

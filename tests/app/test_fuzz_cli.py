@@ -29,13 +29,13 @@ from tests.helpers import fresh_rng, random_field
 SEED = int(os.environ.get("RIF_TEST_SEED") or np.random.SeedSequence().entropy % 2**32)
 # the test's own reading of the grammar: ASCII decimals only
 DECIMAL = re.compile(r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?")
-COORD_MAX, INTENSITY_MAX = 1e6, 1e12
+COORD_MAX, INTENSITY_MAX = 1e12, 1e12
 # the relit PNG is 8-bit: float32 (CLI) and float32 (here) arithmetic may round a pixel
 # that sits on a greylevel boundary to the neighbouring level
 PNG_TOLERANCE = 1
 
 NOT_NUMBERS = ["", " ", "1_0", "\uff10", "\u0663", "1e", "e5", "--1", "+-1", "0x10", "1.2.3", "inf",
-               "-inf", "nan", "NaN", "infinity", "1e400", "-1e400", "1e7", "-2e6", "1e-400", "1 ", " 1",
+               "-inf", "nan", "NaN", "infinity", "1e400", "-1e400", "1e13", "-2e12", "1e-400", "1 ", " 1",
                "\uff11", "\u00bd", "1e+", ".", "-", "+", "1,", "\U0001d7d9"]  # fullwidth, Arabic-Indic...
 
 

@@ -159,13 +159,17 @@ def test_header_tampering_of_every_attribute(base):
     src, rng = base["path"], base["rng"]
     with OpenEXR.File(str(src), header_only=True) as exr:
         original = dict(exr.header())
-    for k, (name, header, drop, fail) in enumerate(_tampers(original)):
+    tampers = list(_tampers(original))
+    pairs = [tuple(rng.choice(len(tampers), 2, replace=False)) for _ in range(cases(20))]
+    combined = [(f"{tampers[a][0]} + {tampers[b][0]}", {**tampers[a][1], **tampers[b][1]},
+                 tampers[a][2] + tampers[b][2], tampers[a][3] or tampers[b][3]) for a, b in pairs]
+    for k, (name, header, drop, fail) in enumerate(tampers + combined):
         path = base["folder"] / "tampered.exr"
         try:
             rewrite_exr(src, path, header=header, drop=drop)
         except Exception:  # the binding cannot even write this value: nothing to read
             continue
-        which = None if rng.random() < 0.1 * min(1.0, cases(1)) else [("info", "verify", "relight")[k % 3]]
+        which = None if k % 10 == 0 else [("info", "verify", "relight")[k % 3]]
         _run_all(fz, base, name, path, must_fail=fail, which=which)
     fz.assert_clean()
 

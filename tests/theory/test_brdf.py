@@ -434,7 +434,7 @@ BAD_SPECS = [
     ("phong:1,2", "unknown BRDF model 'phong'"),
     ("", "empty BRDF spec"),
     ("lambert:-1", "lambert: rho must be >= 0, not -1.0"),
-    ("lambert:nan", "rho must be finite"),
+    ("lambert:nan", "cannot read 'nan' as a number"),
     ("lambert:0.2+d:0.1", "lambert: takes no '+d:' diffuse term"),
     ("glossy:1", "glossy takes no parameters"),
     ("blinn:1", "blinn: expected KS,N, got '1'"),
