@@ -285,3 +285,20 @@ def test_relighters_sharing_a_context_keep_their_own_field(gl_ctx):
                 want = relight(field, lights, dtype=np.float64)
                 tol = tolerance(field, lights, "hardware", "float", renderer)
                 assert_close("shared context", gl.relight(lights), want, tol)
+
+
+def test_an_8bit_mask_covers_the_same_pixels_on_both_paths(gl_ctx):
+    """A 0/255 uint8 mask (as a mask PNG loads) means covered where 255, on GL and NumPy."""
+    rng = fresh_rng("gl-uint8-mask")
+    base = random_field(rng, nq=3, nr=3, w=9, h=7, c=1, depth=True)
+    covered = rng.random(base.shape[:2]) > 0.4
+    field = rif.Field(base.samples, base.grid, base.camera, base.i_max, depth=base.depth,
+                      mask=np.where(covered, 255, 0).astype(np.uint8))
+    on_plane = random_lights(rng, field, 1)
+    with GLRelighter(field, ctx=gl_ctx) as gl:
+        got = gl.relight(on_plane, policy="zero")
+        off = gl.relight([PointLight((0.0, 0.0, -0.3))], policy="zero")  # uses depth and the mask
+    want = relight(field, on_plane, policy="zero")
+    assert np.array_equal(want.coverage, covered) and np.array_equal(got.coverage, covered)
+    want_off = relight(field, [PointLight((0.0, 0.0, -0.3))], policy="zero")
+    assert np.array_equal(off.coverage, want_off.coverage) and not off.coverage[~covered].any()
