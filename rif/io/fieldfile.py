@@ -152,8 +152,11 @@ def _in_range(path: Path, key: str, value: float, lo: float, hi: float) -> None:
         raise _fail(path, f"header attribute 'rif.{key}' must be in [{lo:g}, {hi:g}], not {value!r}")
 
 
-def _json_constant(name: str):
-    raise ValueError(f"{name} is not allowed")
+def _json_constant(name: str) -> float:
+    """JSON's non-standard constants: ``Infinity`` is written for open depth ranges, ``NaN`` never."""
+    if name == "NaN":
+        raise ValueError("NaN is not allowed")
+    return float(name.replace("Infinity", "inf"))
 
 
 def _meta(header: dict, path: Path) -> dict:
