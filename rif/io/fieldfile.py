@@ -247,7 +247,7 @@ def _describe(header: dict, path: Path) -> dict:
     light_kind = _attr(header, "lightKind", path, str)
     if light_kind not in LIGHT_KINDS:
         raise _fail(path, f"header attribute 'rif.lightKind' must be one of {LIGHT_KINDS}, not {light_kind[:40]!r}")
-    (x0, y0), (x1, y1) = header["dataWindow"]
+    (x0, y0), (x1, y1) = ((int(a), int(b)) for a, b in header["dataWindow"])  # no int32 overflow
     try:
         grid = _grid(header, path)
         camera = Camera(_attr(header, "K", path, np.ndarray, (3, 3), "f"),
