@@ -111,7 +111,7 @@ def write_field(path: str | os.PathLike, field: Field, *, precision: str = "floa
 MAX_COORDINATE = 1e6  # grid origin (scene units)
 SPACING_RANGE = (1e-9, 1e6)  # grid spacing (scene units)
 MAX_GRID_AXIS = 9999  # channel names hold four digits per axis
-MAX_IMAX = 1e12
+MAX_IMAX = float(np.finfo(np.float32).max)  # samples (and so I_max) are float32 exposures
 MAX_SCALE_LOG2 = 113  # float32's largest value is below 2**128 = 32768 * 2**113
 MAX_META_BYTES = 1 << 20
 _META_DEPTH = 32  # JSON nesting rif's own metadata never comes near
