@@ -125,7 +125,9 @@ def needs_depth_message(light_kind: str = "point") -> str:
 # Ranges every light spec is checked against before any arithmetic: beyond them the
 # float32 images overflow (intensity) or squared distances do (coordinates).
 MAX_COORDINATE = 1e12  # scene units: squared distances stay far inside float32
-MAX_INTENSITY = 1e12  # W/sr (sample lights are 1)
+# W/sr (sample lights are 1): a far light may carry I ~ d^2; relit images are checked
+# for overflow after their float32 cast.
+MAX_INTENSITY = 1e30
 
 
 def _split_spec(spec: str, what: str) -> tuple[list[float], np.ndarray]:

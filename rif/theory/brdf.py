@@ -156,7 +156,7 @@ def _outer(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 # The largest magnitude of any BRDF parameter: beyond it values, derivatives and the
 # bound search's matrices overflow float64.
-MAX_PARAMETER = 1e6
+MAX_PARAMETER = 1e8  # exponents of 1e7 are used (a peak 0.03 degrees wide)
 # The most Lafortune lobes a BRDF may have: the bound search's time grows with the lobe
 # count (16 lobes: 13 s for `rif bound --zmin 1.8` on a shared 2-core machine; 300: minutes).
 MAX_LOBES = 16

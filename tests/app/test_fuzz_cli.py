@@ -29,7 +29,7 @@ from tests.helpers import fresh_rng, random_field
 SEED = int(os.environ.get("RIF_TEST_SEED") or np.random.SeedSequence().entropy % 2**32)
 # the test's own reading of the grammar: ASCII decimals only
 DECIMAL = re.compile(r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?")
-COORD_MAX, INTENSITY_MAX = 1e12, 1e12
+COORD_MAX, INTENSITY_MAX = 1e12, 1e30
 # the relit PNG is 8-bit: float32 (CLI) and float32 (here) arithmetic may round a pixel
 # that sits on a greylevel boundary to the neighbouring level
 PNG_TOLERANCE = 1
