@@ -13,7 +13,9 @@ at the descriptor level, a wall-clock timeout, and the child's peak resident mem
 - an output that existed before a failed run is byte for byte the same, and no
   temporary file is left beside it.
 
-``RIF_FUZZ_SCALE`` multiplies every test's case count (``make fuzz`` sets it).
+``RIF_FUZZ_SCALE`` multiplies every test's case count (``make fuzz`` sets it);
+``RIF_FUZZ_LOG`` names a file that gets one line per case (label, exit code, ok/FAIL,
+seconds, MiB above the reference peak, case).
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from pathlib import Path
 MEMORY_MARGIN = 256 * 2**20  # bytes a bad input may cost above the valid case's peak
 CASE_TIMEOUT = float(os.environ.get("RIF_FUZZ_TIMEOUT", "60"))  # seconds; cases take well under 1
 KEEP = b"pre-existing output: a failed run must leave these bytes alone\n"
+LOG = os.environ.get("RIF_FUZZ_LOG")  # a file to append one line per case to
 TOTALS = {"cases": 0, "failures": 0, "worst_extra_bytes": 0, "slowest_s": 0.0}
 
 
@@ -143,6 +146,10 @@ class Fuzzer:
         if problems:
             TOTALS["failures"] += 1
             self.failures.append(f"{name}: {'; '.join(problems)} [argv {argv}] stderr: {res.stderr[-300:]!r}")
+        if LOG:  # one line a case, so that a long run can be followed (and counted if stopped)
+            with open(LOG, "a", encoding="utf-8") as f:
+                f.write(f"{self.label}\t{res.code}\t{'FAIL' if problems else 'ok'}\t{res.seconds:.3f}\t"
+                        f"{(res.peak_bytes - self.reference_peak) >> 20}\t{name[:100]!r}\n")
         return res
 
     def _judge(self, res: Outcome, check, must_fail: bool) -> list[str]:
