@@ -25,7 +25,7 @@ from rif.errors import InputError
 from rif.core.field import LightGrid
 from rif.io.fieldfile import PRECISIONS, SPACING_RANGE, write_field
 from rif.limits import check_count
-from rif.numbers import parse_number
+from rif.numbers import parse_number, parse_numbers
 
 from ._common import TOLERANCE, add_json, emit, progress_enabled
 from .compress import add_codec_options, compress_and_write, describe
@@ -33,6 +33,7 @@ from .compress import add_codec_options, compress_and_write, describe
 # bytes per light-pixel-channel a synth run holds: the float32 samples, the writer's copy
 # of each channel and the float64 exposure of the light being rendered
 SYNTH_BYTES = 4 + 4 + 8
+MAX_UV = 1e6  # (u, v) = (w_x, w_y) / -w_z: 1e6 is a direction 1e-6 rad from the plane
 
 
 def add_resolution(parser) -> None:
@@ -89,10 +90,7 @@ def parse_uv_range(text: str | None) -> tuple[tuple[float, float], tuple[float, 
     """``U0,U1,V0,V1`` as ``((u0, u1), (v0, v1))``, or None."""
     if text is None:
         return None
-    try:
-        u0, u1, v0, v1 = (float(x) for x in text.split(","))
-    except ValueError:
-        raise InputError(f"--uv-range must be four numbers U0,U1,V0,V1, not {text!r}") from None
+    u0, u1, v0, v1 = parse_numbers(text, "--uv-range U0,U1,V0,V1", (4,), -MAX_UV, MAX_UV)
     if not (u1 > u0 and v1 > v0):
         raise InputError(f"--uv-range needs U1 > U0 and V1 > V0, not {text!r}")
     return (u0, u1), (v0, v1)
