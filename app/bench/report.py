@@ -48,7 +48,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rif.limits import check_count
 from rif.errors import InputError
 from rif.core.field import Field
 from rif.core.lights import Light, needs_depth
@@ -69,9 +68,6 @@ COUNTS = (1, 4, 16)
 POLICY = "zero"  # uncovered pixels are excluded (and counted), never scored as garbage
 HIST_STEP, HIST_BINS = 0.25, 256  # quarter-greylevel bins up to 64, the last open-ended
 MIN_FRAMES = 50  # the issue: at least 50 random novel lights per configuration
-
-
-ASSUMED_WIDTH = 320  # the size check's width when none is given (half of a 640-wide scene)
 
 
 @dataclass(frozen=True)
@@ -103,11 +99,6 @@ class ReportOptions:
             raise InputError(f"frames must be >= {MIN_FRAMES} novel lights, not {self.frames}")
         if self.max_axis < 2:
             raise InputError(f"max_axis must be >= 2 samples per axis, not {self.max_axis}")
-        # a field of max_axis^2 lights, RGB, at most width x width pixels, float32 samples,
-        # the writer's copy and a float64 exposure per light-pixel-channel
-        side = self.width if self.width is not None else ASSUMED_WIDTH
-        check_count(float(self.max_axis) ** 2 * side * side * 3, 16,
-                    f"max_axis {self.max_axis} at width {side}")
         if self.timing_frames < 1 or self.warmup < 0:
             raise InputError(f"timing needs >= 1 frame and >= 0 warm-up, not "
                              f"{self.timing_frames}, {self.warmup}")

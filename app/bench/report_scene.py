@@ -15,6 +15,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from rif.limits import check_count
 from rif.errors import InputError
 from rif.core.field import Field, LightGrid
 from rif.core.lights import DirectionalLight, Light, PointLight
@@ -210,6 +211,10 @@ def prepare_scene(name: str, rng: np.random.Generator, *, width: int | None = No
     t0 = time.perf_counter()
     scene = load_scene(name)
     scene = scene.with_resolution(*report_resolution(scene, width))
+    h, w = scene.camera.height, scene.camera.width
+    # a grid of up to max_axis^2 lights: float32 samples, a copy, a float64 exposure each
+    check_count(float(max_axis) ** 2, w * h * scene.channels * (4 + 4 + 8),
+                f"max_axis {max_axis} ({name} at {w}x{h} pixels)")
     gbuf = gbuffer(scene)
     if not gbuf.coverage.any():
         raise InputError(f"scene {name!r} covers no pixel at the report resolution")
