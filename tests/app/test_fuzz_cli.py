@@ -162,7 +162,9 @@ def test_number_options_and_resolutions(world):
                check=lambda res: None if '"max": 0.0' in res.stdout else "an image differs from itself",
                must_fail=not ok)
 
-    sizes = st.one_of(st.integers(1, 40).map(str), st.sampled_from([*NOT_NUMBERS, "4000", "0", "-5", "007"]))
+    # valid sizes stay small (a valid 4000x4000 render rightly takes a minute and GiBs);
+    # the budget itself is fuzzed by the 100000x100000 case below
+    sizes = st.one_of(st.integers(1, 40).map(str), st.sampled_from([*NOT_NUMBERS, "400", "0", "-5", "007"]))
 
     @seed(SEED + 3)
     @_settings(25)
