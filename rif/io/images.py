@@ -29,7 +29,8 @@ def to_display(image: np.ndarray, i_max: float, display: str = "linear") -> np.n
     """Exposure ``(H, W, C)`` -> uint8 ``(H, W, C)`` through ``I_max``."""
     if display not in DISPLAYS:
         raise InputError(f"display must be one of {DISPLAYS}, not {display!r}")
-    x = np.clip(np.asarray(image, np.float64) / i_max, 0.0, 1.0)
+    with np.errstate(over="ignore"):  # a tiny I_max overflows to inf, which the clip makes 255
+        x = np.clip(np.asarray(image, np.float64) / i_max, 0.0, 1.0)
     if display == "srgb":
         x = np.where(x <= 0.0031308, 12.92 * x, 1.055 * x ** (1 / 2.4) - 0.055)
     return np.rint(255.0 * x).astype(np.uint8)
