@@ -16,6 +16,8 @@ from rif.errors import InputError
 
 
 LIGHT_KINDS = ("point", "directional")  # what a field's grid samples
+MAX_AXIS_SAMPLES = 9999  # a field file names its samples with four digits per axis
+MAX_GRID_STEPS = 1e9  # a grid description (a plan, a bound) may be finer than any field file
 
 
 class FieldError(InputError):
@@ -59,6 +61,10 @@ class LightGrid:
         if not spacing > 0:
             raise FieldError(f"grid spacing must be > 0, not {spacing}")
         (qa, qb), (ra, rb) = q_range, r_range
+        steps = max((qb - qa) / spacing, (rb - ra) / spacing)  # a float: inf for a tiny spacing
+        if not steps < MAX_GRID_STEPS:
+            raise FieldError(f"grid spacing {spacing:g} over q {qa:g}..{qb:g}, r {ra:g}..{rb:g} needs "
+                             f"{steps:.3g} samples per axis; at most {MAX_GRID_STEPS:g}")
         nq = max(2, math.ceil((qb - qa) / spacing - 1e-9) + 1)
         nr = max(2, math.ceil((rb - ra) / spacing - 1e-9) + 1)
         return cls(qa, (qb - qa) / (nq - 1), nq, ra, (rb - ra) / (nr - 1), nr)

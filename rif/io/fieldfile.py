@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import OpenEXR
 
-from rif.core.field import CHANNELS_BY_COUNT, LIGHT_KINDS, Camera, Field, FieldError, LightGrid
+from rif.core.field import CHANNELS_BY_COUNT, LIGHT_KINDS, MAX_AXIS_SAMPLES, Camera, Field, FieldError, LightGrid
 from rif.errors import InputError
 from rif.io.atomic import atomic_path
 from rif.io.exr import PIXEL_BYTES, ExrError, quiet, scan
@@ -110,7 +110,7 @@ def write_field(path: str | os.PathLike, field: Field, *, precision: str = "floa
 # Ranges of the header's numbers; beyond them the field's arithmetic overflows.
 MAX_COORDINATE = 1e6  # grid origin (scene units)
 SPACING_RANGE = (1e-9, 1e6)  # grid spacing (scene units)
-MAX_GRID_AXIS = 9999  # channel names hold four digits per axis
+MAX_GRID_AXIS = MAX_AXIS_SAMPLES  # channel names hold four digits per axis
 MAX_IMAX = float(np.finfo(np.float32).max)  # samples (and so I_max) are float32 exposures
 MAX_SCALE_LOG2 = 113  # float32's largest value is below 2**128 = 32768 * 2**113
 MAX_META_BYTES = 1 << 20
