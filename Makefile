@@ -20,7 +20,7 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest -q
 
-# The fuzz suite at full size: every fuzz test's cases x FUZZ_SCALE (about 10,800 cases
+# The fuzz suite at full size: every fuzz test's cases x FUZZ_SCALE (about 10,200 cases
 # at the default 30); the last line is the summary (cases, failures, memory, time).
 FUZZ_SCALE ?= 30
 fuzz: $(STAMP)
