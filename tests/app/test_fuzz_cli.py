@@ -116,7 +116,7 @@ def _light_case(fz: Fuzzer, world: dict, option: str, spec: str) -> None:
         return None if err <= PNG_TOLERANCE else f"{spec!r}: PNG differs by {err} greylevels"
 
     fz.run(f"{option} {spec!r}", ["relight", str(world["path"]), option, spec, "-o", str(out),
-                                  "--backend", "numpy"], outputs=(out,), check=check,
+                                  "--backend", "numpy", "--display", "linear"], outputs=(out,), check=check,
            must_fail=light is None)
 
 
