@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rif.errors import InputError
-from rif.numbers import parse_numbers
+from rif.numbers import NumberError, parse_numbers
 
 
 class LightError(InputError):
@@ -137,9 +137,12 @@ def _split_spec(spec: str, what: str) -> tuple[list[float], np.ndarray]:
     where, colon, power = spec.partition(":")
     if colon and not power:
         raise LightError(f"{what} {spec!r} ends in ':': give an intensity after it or leave the ':' out")
-    coords = parse_numbers(where, what, (2, 3), -MAX_COORDINATE, MAX_COORDINATE)
-    intensity = (parse_numbers(power, f"{what} intensity", (1, 3), 0.0, MAX_INTENSITY)
-                 if power else 1.0)
+    try:
+        coords = parse_numbers(where, what, (2, 3), -MAX_COORDINATE, MAX_COORDINATE)
+        intensity = (parse_numbers(power, f"{what} intensity", (1, 3), 0.0, MAX_INTENSITY)
+                     if power else 1.0)
+    except NumberError as exc:
+        raise LightError(f"{exc}; write it like {_EXAMPLES[what]}") from None
     return coords, _intensity(intensity)
 
 

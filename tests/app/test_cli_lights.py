@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from app.cli import _join_negative_values, build_parser
+from app.cli import build_parser, join_values
 from app.commands._common import lights_from
 from rif.core.lights import DirectionalLight, LightError, PointLight, parse_directional, parse_light
 from rif.errors import InputError
@@ -17,7 +17,8 @@ from rif.errors import InputError
 def _parse(argv: list[str], command: str = "relight") -> list:
     """The lights of a command line, parsed as ``rif`` parses it (negative values joined)."""
     head = {"relight": ["relight", "f.exr", "-o", "o.png"], "view": ["view", "f.exr"]}[command]
-    return lights_from(build_parser().parse_args(_join_negative_values([*head, *argv])))
+    parser = build_parser([*head, *argv])
+    return lights_from(parser.parse_args(join_values(parser, [*head, *argv])))
 
 
 @pytest.mark.parametrize("spec, position, intensity", [
@@ -26,7 +27,6 @@ def _parse(argv: list[str], command: str = "relight") -> list:
     ("0.1,-0.2,-0.5", (0.1, -0.2, -0.5), [1.0]),       # behind the qr plane (camera side)
     ("0,0,0.25:2", (0.0, 0.0, 0.25), [2.0]),           # in front of the plane, off it
     ("-0.3,0.4,-1e-3:1,0.5,0.25", (-0.3, 0.4, -1e-3), [1.0, 0.5, 0.25]),
-    (" 1 , 2 : 3 ", (1.0, 2.0, 0.0), [3.0]),           # float() accepts surrounding spaces
 ])
 def test_point_light_grammar(spec, position, intensity):
     (light,) = _parse(["--light", spec])
@@ -58,15 +58,16 @@ def test_no_light_is_refused_only_when_required():
 
 
 @pytest.mark.parametrize("spec, message", [
-    ("0.1", "needs 2 or 3 coordinates"),
-    ("1,2,3,4", "needs 2 or 3 coordinates"),
-    ("a,b", "cannot read light"),
-    ("0,0:", "cannot read light"),                   # a colon and no intensity
-    ("0,0:1,2", "intensity must be 1 or 3"),
-    ("0,0:-1", "intensity must be 1 or 3 finite values >= 0"),
-    ("0,0:nan", "intensity must be 1 or 3 finite values >= 0"),
-    ("inf,0", "position must be 3 finite numbers"),
-    ("0,0,nan", "position must be 3 finite numbers"),
+    ("0.1", "needs 2 or 3"),
+    ("1,2,3,4", "needs 2 or 3"),
+    ("a,b", "must be a plain decimal"),
+    ("0,0:", "ends in ':'"),                         # a colon and no intensity
+    ("0,0:1,2", "intensity needs 1 or 3"),
+    ("0,0:-1", r"each value must be in \[0, "),
+    ("0,0:nan", r"each value must be in \[0, "),
+    ("inf,0", r"each value must be in \[-1e\+12"),
+    ("0,0,nan", r"each value must be in \[-1e\+12"),
+    (" 1 , 2 : 3 ", "must be a plain decimal"),      # plain ASCII decimals only: no spaces
 ])
 def test_bad_point_lights(spec, message):
     with pytest.raises(LightError, match=message):
@@ -77,12 +78,12 @@ def test_bad_point_lights(spec, message):
 
 @pytest.mark.parametrize("spec, message", [
     ("0,0", "needs 3 coordinates"),
-    ("0,0,-1,0", "needs 3 coordinates"),
+    ("0,0,-1,0", "needs 2 or 3"),
     ("0,0,0", "finite non-zero 3-vector"),
     ("0,0,1", r"towards the qr plane side \(z < 0\)"),
     ("1,0,0", r"towards the qr plane side \(z < 0\)"),
-    ("0,0,-1:x", "cannot read directional"),
-    ("0,0,-inf", "finite non-zero 3-vector"),
+    ("0,0,-1:x", "must be a plain decimal"),
+    ("0,0,-inf", r"each value must be in \[-1e\+12"),
 ])
 def test_bad_directional_lights(spec, message):
     with pytest.raises(LightError, match=message):
