@@ -1,6 +1,6 @@
 # The README's two commands: `make demo` and `make test`.
 # Each creates or updates .venv (re-installing when pyproject.toml changes) with every
-# extra (dev, viewer, bench), then runs.
+# extra (dev, viewer, bench, video), then runs.
 PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
@@ -11,7 +11,7 @@ STAMP  := $(VENV)/.installed
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev,viewer,bench]'
+	$(PY) -m pip install --quiet -e '.[dev,viewer,bench,video]'
 	touch $(STAMP)
 
 demo: $(STAMP)
