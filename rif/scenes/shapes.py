@@ -102,6 +102,13 @@ def first_crossing(
     out = np.full(t0.shape, np.inf)
     idx = np.nonzero(t0 <= t1)[0]
     t, end, m = t0[idx], t1[idx], curvature[idx]
+    # Every step is at least min_step: a span that would need more steps than the cap is
+    # refused before marching (a shape far larger than its finest feature), not left to hang.
+    span = float(np.max(end - t, initial=0.0))
+    if span / min_step > MAX_MARCH_STEPS:
+        raise ShapeError(f"a shape spans {span:.3g} along a viewing ray but its finest feature is "
+                         f"{min_step:.3g}: ray casting it would take over {MAX_MARCH_STEPS} steps; "
+                         "bring the shape nearer its features' scale")
     g, dg = f(idx, t)
     s = np.where(g > 0, -1.0, 1.0)  # orient so that g < 0 before the crossing
     g, dg = g * s, dg * s

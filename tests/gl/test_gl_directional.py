@@ -31,9 +31,16 @@ PRECISIONS = ("float", "half")
 POLICIES = ("clamp", "zero")
 
 
-def _compare(gl, field, lights, depth, variant, precision, policy, renderer, case) -> float:
+def _compare(gl, field, lights, depth, variant, precision, policy, renderer, case,
+             lit: list | None = None) -> float:
+    """GL against NumPy float64 within the bound. A black reference still compares (GL must
+    be black too); with ``lit`` it is recorded there, and the caller asserts that most cases
+    were lit, so no run passes on black images alone (a k = 800 lobe can miss every pixel)."""
     want = relight(field, lights, policy=policy, dtype=np.float64, depth=depth)
-    assert np.max(np.abs(want.image)) > 0, f"{case}: the reference is black"
+    if lit is None:
+        assert np.max(np.abs(want.image)) > 0, f"{case}: the reference is black"
+    else:
+        lit.append(bool(np.max(np.abs(want.image)) > 0))
     got = gl.relight(lights, policy=policy, depth=depth)
     return check(case, got, want, gl_bound(field, lights, depth, variant, precision, renderer,
                                            policy))
@@ -42,7 +49,7 @@ def _compare(gl, field, lights, depth, variant, precision, policy, renderer, cas
 def test_directional_field_gl_matches_numpy_on_every_preset(gl_ctx):
     rng = fresh_rng("gl-directional-presets")
     renderer = gl_ctx.info["GL_RENDERER"]
-    report = []
+    report, lit = [], []
     for name, field in directional_preset_fields():
         depths = {"exact": None, "7 layers": layer_depth(field, 7)}
         try:
@@ -58,9 +65,10 @@ def test_directional_field_gl_matches_numpy_on_every_preset(gl_ctx):
                         for policy in POLICIES:
                             case = f"directional preset {name}, {mode}, {variant} {precision} {policy}"
                             worst = max(worst, _compare(gl, field, lights, depth, variant,
-                                                        precision, policy, renderer, case))
+                                                        precision, policy, renderer, case, lit))
                 report.append(f"{name} {variant} {precision}: {worst:.3g}")
     print("[max error / bound] " + "; ".join(report))
+    assert sum(lit) >= 0.75 * len(lit), f"only {sum(lit)} of {len(lit)} references are lit"
 
 
 def _directional(field: rif.Field) -> rif.Field:
