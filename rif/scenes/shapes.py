@@ -28,6 +28,7 @@ from rif.errors import InputError
 
 T_TOL = 1e-12  # bisection stops when the bracket is below this (times max(1, t))
 MAX_MARCH_STEPS = 200_000  # a hard cap; the min_step floor bounds real marches far below it
+MAX_SPAN_STEPS = 2e7  # spans beyond this many floor steps are refused up front (first_crossing)
 
 
 class ShapeError(InputError):
@@ -102,12 +103,13 @@ def first_crossing(
     out = np.full(t0.shape, np.inf)
     idx = np.nonzero(t0 <= t1)[0]
     t, end, m = t0[idx], t1[idx], curvature[idx]
-    # Every step is at least min_step: a span that would need more steps than the cap is
-    # refused before marching (a shape far larger than its finest feature), not left to hang.
+    # Steps adapt to the shape and are at least min_step; a span of more than MAX_SPAN_STEPS
+    # floor steps (a shape vastly larger than its finest feature: presets need < 1e5) would
+    # march for minutes, so it is refused before marching rather than left to hang.
     span = float(np.max(end - t, initial=0.0))
-    if span / min_step > MAX_MARCH_STEPS:
+    if span / min_step > MAX_SPAN_STEPS:
         raise ShapeError(f"a shape spans {span:.3g} along a viewing ray but its finest feature is "
-                         f"{min_step:.3g}: ray casting it would take over {MAX_MARCH_STEPS} steps; "
+                         f"{min_step:.3g} ({span / min_step:.2g} of them, at most {MAX_SPAN_STEPS:.0e}): "
                          "bring the shape nearer its features' scale")
     g, dg = f(idx, t)
     s = np.where(g > 0, -1.0, 1.0)  # orient so that g < 0 before the crossing
