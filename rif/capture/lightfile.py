@@ -73,7 +73,8 @@ def lp_to_world(v: np.ndarray) -> np.ndarray:
     return out
 
 
-def _number(text: str, where: str) -> float:
+def read_decimal(text: str, where: str) -> float:
+    """A finite number of a light file, decimal comma or point; ``where`` names the place."""
     try:
         x = float(text.replace(",", "."))
     except ValueError:
@@ -100,7 +101,7 @@ def parse_lp(text: str, path: Path) -> LightFile:
             raise LightFileError(f"{path}:{no}: expected 'name x y z', not {line!r}")
         # a name may hold spaces: the last three fields are the vector
         name = " ".join(parts[:-3])
-        vectors.append([_number(t, f"{path}:{no}") for t in parts[-3:]])
+        vectors.append([read_decimal(t, f"{path}:{no}") for t in parts[-3:]])
         names.append(name)
     if count != len(names):
         raise LightFileError(f"{path}: the count line says {count} lights but {len(names)} follow")
@@ -123,10 +124,10 @@ def parse_csv(text: str, path: Path) -> LightFile:
         if len(row) != len(header):
             raise LightFileError(f"{path}:{no}: {len(row)} fields, the header has {len(header)}")
         names.append(row[col["name"]].strip())
-        vectors.append([_number(row[col[k]].strip(), f"{path}:{no}") for k in "xyz"])
+        vectors.append([read_decimal(row[col[k]].strip(), f"{path}:{no}") for k in "xyz"])
         for k, values in extra.items():
             if k in col:
-                values.append(_number(row[col[k]].strip(), f"{path}:{no}"))
+                values.append(read_decimal(row[col[k]].strip(), f"{path}:{no}"))
     return _checked(path, names, np.array(vectors, np.float64).reshape(-1, 3),
                     *(np.array(extra[k]) if k in col else None for k in ("exposure", "intensity")))
 
@@ -152,10 +153,10 @@ def parse_json(text: str, path: Path) -> LightFile:
         if not (isinstance(xyz, list) and len(xyz) == 3):
             raise LightFileError(f'{where} needs "xyz": [x, y, z], not {xyz!r}')
         names.append(entry["name"])
-        vectors.append([_number(str(x), where) for x in xyz])
+        vectors.append([read_decimal(str(x), where) for x in xyz])
         for key, values in extra.items():
             if key in entry:
-                values.append(_number(str(entry[key]), f"{where}.{key}"))
+                values.append(read_decimal(str(entry[key]), f"{where}.{key}"))
     for key, values in extra.items():
         if values and len(values) != len(names):
             raise LightFileError(f'{path}: "{key}" is given for {len(values)} of {len(names)} lights; give all or none')

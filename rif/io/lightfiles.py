@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rif.capture import lightfile as capture_lightfile
 from rif.core.lights import DirectionalLight, Light, LightError, PointLight
 
 SUFFIXES = (".lp", ".csv", ".json")
@@ -37,11 +38,11 @@ class LightFileError(LightError):
 
 
 def _number(text: str, where: str) -> float:
+    """The capture light files' number grammar (``rif.capture.lightfile.read_decimal``)."""
     try:
-        return float(text.replace(",", ".") if text.count(",") == 1 and "." not in text
-                     else text)
-    except ValueError:
-        raise LightFileError(f"{where}: {text!r} is not a number") from None
+        return capture_lightfile.read_decimal(text, where)
+    except capture_lightfile.LightFileError as exc:
+        raise LightFileError(str(exc)) from None
 
 
 def _make(kind: str, coords: list[float], intensity, where: str) -> Light:
